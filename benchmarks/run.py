@@ -22,12 +22,14 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 HERE = Path(__file__).parent
 sys.path.insert(0, str(HERE))
 
 import quasivel as qv  # noqa: E402
+from quasivel import _kernel  # noqa: E402
 from numpy_baseline import simulate_numpy  # noqa: E402
 
 PY = sys.executable
@@ -94,12 +96,41 @@ def bench_batch(quick):
     ], vehicle_steps_per_s=rate_b, baseline=rate_s, ratio=rate_b / rate_s, identical=same)
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _law_unchecked(x, nu_d, nu_d_dot, c, buf, h, out):
+    """The 6-DOF real-time law without any input check: the old ``law_rt``, the baseline of the checks."""
+    n = 6
+    T = buf[0 : 2 * n].reshape((1, 2 * n))
+    for i in range(n):
+        T[0, i] = nu_d[i]
+        T[0, n + i] = nu_d_dot[i]
+    w, a = buf[2 * n : 5 * n], buf[5 * n : 6 * n]
+    tau_cmd, tau, cs = buf[6 * n : 7 * n], buf[7 * n : 8 * n], buf[8 * n : 10 * n + 1]
+    buf[10 * n + 1] = _kernel.law_n(x, T, 0, c, tau_cmd, tau, w, a, cs, h, n)
+    for i in range(n):
+        out[i] = tau[i]
+    return 0
+
+
+def _per_call_ns(fns, batches, calls):
+    """Median time per call (ns) of each function, over ``batches`` interleaved batches of ``calls`` calls."""
+    per = {k: np.empty(batches) for k in fns}
+    for b in range(batches):
+        for k, fn in fns.items():
+            t0 = time.perf_counter_ns()
+            for _ in range(calls):
+                fn()
+            per[k][b] = (time.perf_counter_ns() - t0) / calls
+    return {k: float(np.median(v)) for k, v in per.items()}
+
+
 def bench_latency(quick):
     sc = qv.load_scenario("case3")
-    rt = qv.RealTimeLaw(sc.controller)
+    rt = qv.RealTimeLaw.from_scenario(sc)
     rng = np.random.default_rng(1)
     x = rng.normal(size=18)
     nd, ndd = sc.reference.evaluate(1.0)
+    nd, ndd = np.ascontiguousarray(nd, dtype=float), np.ascontiguousarray(ndd, dtype=float)
     N = 20_000 if quick else 200_000
     ts = np.empty(N)
     for i in range(N):
@@ -113,11 +144,38 @@ def bench_latency(quick):
         sc.controller(x[:6], x[6:12], x[12:], nd, ndd)
         tn[i] = time.perf_counter_ns() - t0
     m_rt, m_np = np.median(ts) / 1e3, np.median(tn) / 1e3
+    # the cost of the input checks: the same law without them, called the same ways, interleaved
+    out, c, buf, h = np.empty(6), rt._c, rt._buf.copy(), rt.period
+    checked = _kernel.law_rt  # locked to its one signature by RealTimeLaw
+
+    class Unchecked:  # quasivel 0.1's RealTimeLaw.__call__: no check, returns its own buffer
+        def __call__(self, x, nu_d, nu_d_dot):
+            self.code = _law_unchecked(x, nu_d, nu_d_dot, c, buf, h, out)
+            return out
+
+    old = Unchecked()
+    assert np.allclose(rt(x, nd, ndd), old(x, nd, ndd), rtol=1e-12)
+    per = _per_call_ns({
+        "raw": lambda: _law_unchecked(x, nd, ndd, c, buf, h, out),
+        "kernel": lambda: checked(x, nd, ndd, c, buf, h, out),
+        "old": lambda: old(x, nd, ndd),
+        "out": lambda: rt(x, nd, ndd, out),
+        "out_kw": lambda: rt(x, nd, ndd, out=out),
+        "fresh": lambda: rt(x, nd, ndd),
+    }, 50 if quick else 300, 1000)
+    checks, kernel_checks, fresh = per["out"] - per["old"], per["kernel"] - per["raw"], per["fresh"] - per["out"]
     report(3, "one call of the GVC law from Python (state in, tau out)", [
-        f"RealTimeLaw     : median {m_rt:8.2f} us, 99th percentile {np.percentile(ts, 99) / 1e3:.2f} us",
+        f"RealTimeLaw     : median {m_rt:8.2f} us, 99th percentile {np.percentile(ts, 99) / 1e3:.2f} us "
+        "(inputs checked, a new array returned)",
         f"NumPy law (13)  : median {m_np:8.2f} us  (baseline, GVCController.__call__)",
         f"ratio           : {m_np / m_rt:8.1f} x faster",
-    ], median_us=m_rt, baseline_us=m_np, ratio=m_np / m_rt)
+        f"per call (median over batches of 1000): compiled law without checks {per['raw']:.0f} ns, with "
+        f"checks {per['kernel']:.0f} ns; 0.1's unchecked wrapper {per['old']:.0f} ns; rt(x, nu_d, nu_d_dot, out) "
+        f"{per['out']:.0f} ns (out= by keyword {per['out_kw']:.0f} ns); rt(x, nu_d, nu_d_dot) {per['fresh']:.0f} ns",
+        f"input checks    : {checks:8.0f} ns per call over the unchecked wrapper ({kernel_checks:.0f} ns of it "
+        f"in the compiled call: signature, lengths, finiteness); a new array: {fresh:.0f} ns",
+    ], median_us=m_rt, baseline_us=m_np, ratio=m_np / m_rt, per_call_ns=per, check_cost_ns=checks,
+        kernel_check_cost_ns=kernel_checks, fresh_array_cost_ns=fresh)
 
 
 def _wall(cmd, env=None, repeats=1):
@@ -205,8 +263,6 @@ def main():
     ap.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = ap.parse_args()
     which = [int(s) for s in args.only.split(",") if s] or list(BENCHES)
-    import numba
-
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}, Python "
           f"{platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}, "
           f"quasivel {qv.__version__}")

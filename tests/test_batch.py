@@ -67,14 +67,14 @@ def test_real_time_law_matches_the_controller():
         n = v.dof
         c = qv.GVCController(v, rng.uniform(1, 50, n), rng.uniform(1, 50, n), rng.uniform(0.2, 2, n),
                              tau_max=np.full(n, 30.0))
-        rt = qv.RealTimeLaw(c)
-        out = rt.tau
+        rt = qv.RealTimeLaw(c, period=0.01)
+        out = np.empty(n)
         for _ in range(10):
             x = rng.normal(size=3 * n) * 0.5
             nd, ndd = rng.normal(size=(2, n))
-            tau = rt(x, nd, ndd)
+            tau = rt(x, nd, ndd, out=out)
             sig = c(x[:n], x[n : 2 * n], x[2 * n :], nd, ndd)
-            assert tau is out  # the same buffer every call: nothing allocated for the result
+            assert tau is out  # out= is filled in place: nothing allocated for the result
             assert np.allclose(tau, sig.tau, rtol=1e-9, atol=1e-9)
             assert np.allclose(rt.tau_cmd, sig.tau_cmd, rtol=1e-9, atol=1e-9)
             assert rt.lyapunov == pytest.approx(sig.lyapunov, rel=1e-9)

@@ -119,3 +119,33 @@ def test_gains_must_be_positive(bad, gain):
         qv.GVCController(v, **g)
     with pytest.raises(qv.GainError, match=gain):
         qv.GVCController(v, **{**g, gain: [1.0, 2.0]})
+
+
+_BAD_GAINS = [
+    ("10", "str"), (True, "bool"), (1 + 2j, "complex"), (np.float64(np.nan), "finite"), (np.inf, "finite"),
+    ([1.0, "2", 1.0], "str"), ([1.0, False, 1.0], "bool"), (np.array([1 + 0j] * 3), "complex"),
+    (np.array(["1", "2", "3"]), "str"), ([1.0, 2.0], "entries"), ([[1.0, 2.0], [3.0]], "numbers"), (None, "None"),
+]
+
+
+@pytest.mark.parametrize("bad, why", _BAD_GAINS, ids=[repr(b) for b, _ in _BAD_GAINS])
+@pytest.mark.parametrize("kind", sorted(qv.CONTROLLERS))
+def test_every_gain_of_every_controller_must_be_real_numbers(kind, bad, why):
+    """Strings, booleans, complex and non-finite numbers are not gains, even where NumPy would convert them."""
+    cls = qv.CONTROLLERS[kind]
+    v = VEHICLES["cybership2"]
+    names = [g for g in qv.controllers.gain_names(cls) if g != "anti_windup"]
+    good = {g: [1.0] * v.dof for g in names}
+    assert isinstance(cls(v, **good, tau_max=[5.0] * 3), cls)
+    for gain in (*names, "tau_max"):
+        if bad is None and gain in ("K_D", "tau_max"):
+            continue  # None means "no derivative" / "no limits" there
+        kw = {**good, "tau_max": [5.0] * 3, gain: bad}
+        with pytest.raises(qv.GainError, match=rf"\b{gain}\b.*{why}"):
+            cls(v, **kw)
+
+
+def test_pid_anti_windup_must_be_a_bool():
+    v = VEHICLES["cybership2"]
+    with pytest.raises(qv.GainError, match="anti_windup"):
+        qv.CONTROLLERS["pid"](v, K_P=[1.0] * 3, K_I=[1.0] * 3, anti_windup="no")

@@ -543,12 +543,38 @@ def batch3(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk):
 
 # ----------------------------------------------------------------------------- real-time law
 @jit
-def law_rt(x, nu_d, nu_d_dot, c, buf, h):
-    """The law for a real control loop: no allocation; ``buf`` (10n + 1) holds scratch, output and state.
+def law_rt(x, nu_d, nu_d_dot, c, buf, h, out):
+    """The law for a real control loop, inputs checked: no allocation; returns a code.
 
-    ``buf = [T (2n), w (3n), a (n), tau_cmd (n), tau (n), cs (2n + 1)]``; returns L.
+    :class:`quasivel.controllers.RealTimeLaw` compiles it for one signature (1-D C-contiguous
+    float64 arrays, ``h`` a float) and locks it there, so that any other argument type raises
+    ``TypeError`` at the call instead of compiling a new version inside the loop (lazily, so
+    that importing the package does not load it). ``buf`` (10n + 2) holds scratch, output and state:
+    ``[T (2n), w (3n), a (n), tau_cmd (n), tau (n), cs (2n + 1), L]``; tau is also written to
+    ``out`` (n), after every input has been read (``out`` may alias an input).
+
+    Returns 0; or ``-(k + 1)`` if argument k of ``(x, nu_d, nu_d_dot, out)`` does not have
+    its length ``(3n, n, n, n)``; or ``k + 1`` if argument k of ``(x, nu_d, nu_d_dot)`` holds a
+    non-finite number. On a non-zero code nothing is computed and ``buf`` is unchanged.
     """
-    n = nu_d.shape[0]
+    n = (buf.shape[0] - 2) // 10
+    if x.shape[0] != 3 * n:
+        return -1
+    if nu_d.shape[0] != n:
+        return -2
+    if nu_d_dot.shape[0] != n:
+        return -3
+    if out.shape[0] != n:
+        return -4
+    for i in range(3 * n):
+        if not math.isfinite(x[i]):
+            return 1
+    for i in range(n):
+        if not math.isfinite(nu_d[i]):
+            return 2
+    for i in range(n):
+        if not math.isfinite(nu_d_dot[i]):
+            return 3
     T = buf[0 : 2 * n].reshape((1, 2 * n))
     for i in range(n):
         T[0, i] = nu_d[i]
@@ -556,5 +582,9 @@ def law_rt(x, nu_d, nu_d_dot, c, buf, h):
     w, a = buf[2 * n : 5 * n], buf[5 * n : 6 * n]
     tau_cmd, tau, cs = buf[6 * n : 7 * n], buf[7 * n : 8 * n], buf[8 * n : 10 * n + 1]
     if n == 6:
-        return law_n(x, T, 0, c, tau_cmd, tau, w, a, cs, h, 6)
-    return law_n(x, T, 0, c, tau_cmd, tau, w, a, cs, h, 3)
+        buf[10 * n + 1] = law_n(x, T, 0, c, tau_cmd, tau, w, a, cs, h, 6)
+    else:
+        buf[10 * n + 1] = law_n(x, T, 0, c, tau_cmd, tau, w, a, cs, h, 3)
+    for i in range(n):
+        out[i] = tau[i]
+    return 0

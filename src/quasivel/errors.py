@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "QuasivelError",
+    "ArgumentError",
     "ConfigError",
     "DecompositionError",
     "GainError",
@@ -58,6 +59,10 @@ class DecompositionError(QuasivelError, ValueError):
 
 class GainError(QuasivelError, ValueError):
     """A controller gain is not a positive diagonal matrix of the right size."""
+
+
+class ArgumentError(QuasivelError, ValueError):
+    """An argument of a call has the wrong type, shape or value (e.g. a state of the wrong length)."""
 
 
 class SimulationError(QuasivelError, RuntimeError):

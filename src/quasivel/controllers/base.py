@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -10,21 +12,63 @@ from .. import _kernel
 from ..errors import GainError
 from ..vehicle import Vehicle
 
-__all__ = ["LawController", "positive_gain", "ControlSignal", "pack_law"]
+__all__ = ["LawController", "EqualByValue", "positive_gain", "real_numbers", "ControlSignal", "pack_law"]
 
 
-def positive_gain(value, n: int, name: str, why: str | None = None) -> np.ndarray:
-    """A diagonal positive gain as a vector of n entries (a scalar is broadcast).
+def real_numbers(value, name: str) -> np.ndarray:
+    """``value`` as a new float array, if it holds real numbers only.
+
+    NumPy would turn ``"10"`` into 10.0, ``True`` into 1.0 and drop the imaginary part of a
+    complex array; a gain is none of these.
+
+    Parameters
+    ----------
+    value : float or array_like
+        A number, a sequence or nested sequences of numbers, or a real (integer or float) array.
+    name : str
+        The gain's name, for the message.
 
     Raises
     ------
     GainError
-        Naming the gain if it has the wrong size or an entry that is not finite and > 0.
+        Naming the gain and the offending entry: a string, a bool, a complex number, None,
+        or a ragged nesting.
     """
-    try:
-        g = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise GainError(f"gain {name} must be numbers, got {value!r}") from None
+    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
+        return value.astype(float)
+    if isinstance(value, np.ndarray) and value.dtype.kind != "O":
+        raise GainError(f"gain {name} must be real numbers, got an array of {value.dtype.name}")
+    obj = np.array(value, dtype=object)
+    for idx, e in np.ndenumerate(obj):
+        if isinstance(e, (bool, np.bool_)) or not isinstance(e, numbers.Real):
+            at = f" at {name}[{', '.join(map(str, idx))}]" if obj.ndim else ""
+            raise GainError(f"gain {name} must be real numbers, got {e!r} ({type(e).__name__}){at}")
+    return obj.astype(float)
+
+
+def positive_gain(value, n: int, name: str, why: str | None = None, *, allow_zero: bool = False) -> np.ndarray:
+    """A diagonal positive gain as a read-only vector of n entries (a scalar is broadcast).
+
+    Parameters
+    ----------
+    value : float or array_like, shape (n,) or (n, n)
+        A number, n numbers, or a diagonal n x n matrix of real numbers (:func:`real_numbers`).
+    n : int
+        Degrees of freedom.
+    name : str
+        The gain's name, for the messages.
+    why : str, optional
+        Why the entries must be positive, for the message (default: Theorem 1).
+    allow_zero : bool
+        Accept entries equal to 0 (e.g. a PID's derivative gain).
+
+    Raises
+    ------
+    GainError
+        Naming the gain if it is not real numbers, has the wrong size or an entry that is
+        not finite and > 0 (>= 0 with ``allow_zero``).
+    """
+    g = real_numbers(value, name)
     if g.ndim == 2:
         if g.shape != (n, n) or np.any(g != np.diag(np.diag(g))):
             raise GainError(f"gain {name} must be diagonal ({n} entries), got a {g.shape} matrix")
@@ -33,16 +77,44 @@ def positive_gain(value, n: int, name: str, why: str | None = None) -> np.ndarra
         g = np.full(n, float(g))
     if g.shape != (n,):
         raise GainError(f"gain {name} must have {n} entries, got {g.size}")
-    bad = np.flatnonzero(~(np.isfinite(g) & (g > 0)))
+    bad = np.flatnonzero(~(np.isfinite(g) & ((g >= 0) if allow_zero else (g > 0))))
     if bad.size:
         i = int(bad[0])
+        sign = ">= 0" if allow_zero else "> 0"
         why = f"Theorem 1 needs {name} > 0" if why is None else why
-        raise GainError(f"gain {name}[{i}] = {g[i]:g} must be finite and > 0 ({why})")
+        raise GainError(f"gain {name}[{i}] = {g[i]:g} must be finite and {sign} ({why})")
     g.setflags(write=False)
     return g
 
 
-@dataclass(frozen=True)
+class EqualByValue:
+    """Equality and hash of a frozen controller dataclass by its type and field values.
+
+    The generated ``__eq__`` of a dataclass compares its ndarray fields with ``==`` and
+    raises; its ``__hash__`` fails on them. Here arrays compare by shape and values, the model
+    as the :class:`Vehicle` compares, and the hash agrees with the equality. Subclasses are
+    declared ``@dataclass(frozen=True, eq=False)`` so that these methods are kept.
+    """
+
+    def _identity(self) -> tuple:
+        key = [type(self)]
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                v = (v.shape, (v + 0.0).tobytes())  # + 0.0: -0.0 and 0.0 are the same gain
+            key.append(v)
+        return tuple(key)
+
+    def __eq__(self, other):
+        if type(other) is not type(self):
+            return NotImplemented
+        return self._identity() == other._identity()
+
+    def __hash__(self):
+        return hash(self._identity())
+
+
+@dataclass(frozen=True, eq=False)
 class ControlSignal:
     """One evaluation of a control law, with the quantities the paper names.
 
@@ -62,12 +134,13 @@ class ControlSignal:
     terms: dict = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
-class LawController:
+@dataclass(frozen=True, eq=False)
+class LawController(EqualByValue):
     """A law of the family (28): ``tau = M nu_r_dot + C nu_r + D nu_r + g + K_D s + k_I z``.
 
     Subclasses choose the velocity gain matrix ``K_D``. ``model`` is the
     controller's own vehicle model (the hats of (34)); it may differ from the plant.
+    Two controllers are equal when their type, model and gains are (:class:`EqualByValue`).
     """
 
     model: Vehicle

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _kernel
-from .base import ControlSignal, pack_law, positive_gain
+from ..errors import GainError
+from .base import ControlSignal, EqualByValue, pack_law, positive_gain
 from .gvc import GVCController
 
 __all__ = [
@@ -56,8 +57,8 @@ def gvc_axis_polynomial(gvc: GVCController, nu_bar=None) -> tuple[np.ndarray, np
     return a1, a0
 
 
-class _Baseline:
-    """Shared behaviour of the baseline controllers (frozen dataclasses)."""
+class _Baseline(EqualByValue):
+    """Shared behaviour of the baseline controllers (frozen dataclasses, equal by value)."""
 
     name = "baseline"
     kind = -1
@@ -85,7 +86,7 @@ class _Baseline:
         return (m.coriolis(nu) + m.damping(nu)) @ nu + m.restoring(eta)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PIDController(_Baseline):
     """PID on the velocity error, per axis: ``tau = K_P nu~ + K_I z + K_D d(nu~)/dt``.
 
@@ -109,12 +110,13 @@ class PIDController(_Baseline):
     def __post_init__(self):
         self._check()
         n = self.model.dof
-        kd = np.zeros(n) if self.K_D is None else np.array(self.K_D, dtype=float).reshape(-1)
-        if kd.shape != (n,) or np.any(~np.isfinite(kd)) or np.any(kd < 0):
-            from ..errors import GainError
-
-            raise GainError(f"gain K_D must be {n} finite numbers >= 0, got {self.K_D!r}")
+        kd = (np.zeros(n) if self.K_D is None
+              else positive_gain(self.K_D, n, "K_D", "a derivative gain", allow_zero=True))
         object.__setattr__(self, "K_D", kd)
+        if not isinstance(self.anti_windup, (bool, np.bool_)):
+            raise GainError(f"gain anti_windup must be True or False, got {self.anti_windup!r} "
+                            f"({type(self.anti_windup).__name__})")
+        object.__setattr__(self, "anti_windup", bool(self.anti_windup))
 
     @property
     def gains(self) -> dict:
@@ -149,7 +151,7 @@ class PIDController(_Baseline):
         return ControlSignal(tau_cmd, tau, L, {"gate": gate, "error": e})
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ComputedTorqueController(_Baseline):
     """Computed torque: ``tau = M (nu_d_dot + K_P nu~ + K_I z) + C(nu) nu + D(nu) nu + g(eta)``.
 
@@ -186,7 +188,7 @@ class ComputedTorqueController(_Baseline):
         return ControlSignal(tau_cmd, self.saturate(tau_cmd), L, {"error": e})
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SlidingModeController(_Baseline):
     """Integral sliding mode with a boundary layer.
 

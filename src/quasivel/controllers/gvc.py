@@ -24,7 +24,7 @@ from .base import ControlSignal, LawController
 __all__ = ["GVCController", "gvc_torque_nu_form"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GVCController(LawController):
     """Controller (13)-(17) of Herman & Adamski (2017).
 

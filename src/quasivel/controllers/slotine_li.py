@@ -17,7 +17,7 @@ from .base import ControlSignal, LawController
 __all__ = ["SlotineLiController"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SlotineLiController(LawController):
     """Controller (38): (28) with ``K_D = k_D`` (Upsilon = I, Sec. 3.3 point 3b)."""
 
