@@ -75,17 +75,28 @@ def test_gvc_axis_polynomial_is_the_surge_closed_form():
     assert a1[0] == pytest.approx(2.0 + 40.0 / m) and a0[0] == pytest.approx((40.0 * 2.0 + 30.0) / m)
 
 
-def test_pid_anti_windup_holds_the_integral_while_saturated():
+def test_pid_anti_windup_holds_the_integral_exactly_while_saturated():
+    """Conditional integration: z_dot = 0 on an axis clipped in the direction of its error, else z_dot = e."""
+    dt = 0.01
     ref = qv.constant([2.0, 0, 0, 0, 0, 0])
     kw = dict(K_P=[200.0] * 6, K_I=[100.0] * 6, tau_max=[20.0] * 6)
     on = PIDController(SURGE, **kw)
     off = PIDController(SURGE, **kw, anti_windup=False)
-    r_on = qv.simulate(SURGE, on, ref, dt=0.01, t_final=20.0)
-    r_off = qv.simulate(SURGE, off, ref, dt=0.01, t_final=20.0)
+    r_on = qv.simulate(SURGE, on, ref, dt=dt, t_final=20.0)
+    r_off = qv.simulate(SURGE, off, ref, dt=dt, t_final=20.0)
     sat = np.abs(r_on.tau_cmd[:, 0]) > 20.0
-    assert sat[:10].all()  # saturated at first: the integral must hold
-    assert np.max(np.abs(r_on.z[: np.argmin(sat), 0])) < 0.05  # held near 0 while saturated
-    assert r_off.z[np.argmin(sat), 0] > 1.0  # without it, the integral winds up
+    k = int(np.argmin(sat))  # the first sample at which surge is no longer clipped
+    assert k > 100 and sat[:k].all() and not sat[k:].any()  # clipped for the first 9.5 s, then never
+    # z(t_k) comes from steps 0..k-1, all taken with the gate closed: the integral has not moved at all
+    assert np.all(r_on.z[: k + 1, 0] == 0.0)
+
+    def integrates(r, start):
+        """Each step's increment of z is the integral of the error over it (trapezoid; e is linear here)."""
+        e = r.error[start:, 0]
+        return np.allclose(np.diff(r.z[start:, 0]), dt * (e[1:] + e[:-1]) / 2, rtol=1e-9, atol=1e-12)
+
+    assert r_on.z[k + 1, 0] > 0 and integrates(r_on, k)  # the gate opens with the first unclipped sample
+    assert integrates(r_off, 0) and r_off.z[k, 0] > 1.0  # without anti-windup the integral winds up
     over_on, over_off = metrics.overshoot(r_on)[0], metrics.overshoot(r_off)[0]
     assert over_on < over_off
 

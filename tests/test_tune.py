@@ -18,22 +18,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from scipy.integrate import quad
 
 import quasivel as qv
+from quasivel import metrics
 from quasivel.tune_cli import check_output_path, write_tuned_scenario
 from quasivel.tune_cli import tune as tune_command
+
+from helpers import builtin_dict, write
 
 # the module, even once quasivel/__init__ exports the function `tune` under the same name
 tn = importlib.import_module("quasivel.tune")
 DATA = Path(qv.__file__).resolve().parent / "data"
 FAST = {"dt": 0.05, "t_final": 8.0}  # 160 RK4 steps per run
 TINY = {"maxiter": 3, "popsize": 5}  # 6 factors -> 30 candidates per generation
-
-
-@pytest.fixture(scope="module")
-def robust3():
-    """One robust search shared by several tests: case3, 3 perturbed plants."""
-    return tn.tune("case3", robust=3, seed=1, **TINY, **FAST)
 
 
 # ----------------------------------------------------------------------------- pieces
@@ -110,38 +108,168 @@ def test_diverged_runs_cost_the_penalty():
     assert tn.evaluate(sc, dt=0.05, t_final=5.0) < 100
 
 
+@pytest.fixture(scope="module")
+def robust3():
+    """One robust search shared by several tests: case3, 3 perturbed plants."""
+    return tn.tune("case3", robust=3, seed=1, **TINY, **FAST)
+
+
+@pytest.fixture(scope="module")
+def spied():
+    """A nominal case3 search with a spy on simulate_batch: every controller the search asked to run."""
+    calls = []
+    real = tn.simulate_batch
+
+    def spy(scenario, plants, *, controllers, **kw):
+        calls.append((list(controllers), len(plants)))
+        return real(scenario, plants, controllers=controllers, **kw)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(tn, "simulate_batch", spy)
+        r = tn.tune("case3", **TINY, **FAST)
+    return r, calls
+
+
+# ----------------------------------------------------------------------------- an independent cost
+# The cost of docs/tuning.md recomputed without quasivel.tune: one simulate_closed_loop per plant
+# (logged at every step), ISE and the saturated fraction from quasivel.metrics, and the speed
+# scales s_i from scipy's adaptive quadrature of the reference, not from a fixed grid.
+def _scales(reference, T):
+    s = np.ones(reference.dof)
+    for axes in ((0, 1, 2), (3, 4, 5)) if reference.dof == 6 else ((0, 1), (2,)):
+        def sq(t, axes=list(axes)):
+            return float(np.sum(np.asarray(reference(np.array([t])))[0, axes] ** 2))
+        ms = quad(sq, 0.0, T, limit=400)[0] / T
+        if ms > 0:
+            s[list(axes)] = np.sqrt(ms)
+    return s
+
+
+def _cost_of(sc, controller, plants, dt, T, quantile=None):
+    s2 = _scales(sc.reference, T) ** 2
+    J = []
+    for p in plants:
+        try:
+            r = qv.simulate_closed_loop(p, controller, sc.reference, dt=dt, t_final=T,
+                                        eta0=sc.options.get("eta0"), nu0=sc.options.get("nu0"))
+        except qv.SimulationError:
+            J.append(tn.DIVERGED_COST)
+            continue
+        J.append(np.mean(metrics.ise(r) / (T * s2)) + np.mean(metrics.saturation_fraction(r)))
+    return float(np.mean(J) if quantile is None else np.quantile(J, quantile))
+
+
+def _cost(sc, law, gains, plants=None, dt=FAST["dt"], T=FAST["t_final"], quantile=None):
+    """Independent cost of the gains ``gains`` of law ``law`` on ``plants`` (default: the scenario's)."""
+    c = qv.CONTROLLERS[law](sc.controller.model, **gains, tau_max=sc.controller.tau_max)
+    return _cost_of(sc, c, [sc.plant] if plants is None else plants, dt, T, quantile)
+
+
+def _plants(sc, n, seed):
+    """The robust-mode plants as docs/tuning.md describes them, drawn here, not by quasivel.tune."""
+    f = np.random.default_rng([seed, 1]).uniform(0.8, 1.2, size=(n, 3))
+    return [sc.plant.scaled(mass=a, inertia=a, weight=a, buoyancy=a, added_mass=b, linear_damping=c,
+                            quadratic_damping=c) for a, b, c in f]
+
+
+def test_the_independent_cost_is_the_documented_formula():
+    """The oracle itself: closed forms it must reproduce, so that a wrong oracle cannot pass either."""
+    sc = qv.load_scenario("case3")
+    ref = qv.constant([1.0, 0, 0, 0, 0, 0.5])
+    assert np.allclose(_scales(ref, 4.0), [1, 1, 1, 0.5, 0.5, 0.5])
+    assert np.allclose(_scales(qv.constant([3.0, 4.0, 0, 0, 0, 0]), 2.0), [5, 5, 5, 1, 1, 1])
+    # a plant 1e6 times heavier than the controller's model hardly moves: nu ~ 0, so ISE_i = T nu_d,i^2
+    # and J = mean_i nu_d,i^2 / s_i^2 = (1 + 0 + 0 + 0 + 0 + 1) / 6
+    heavy = sc.plant.scaled(mass=1e6, inertia=1e6, weight=1e6, buoyancy=1e6, added_mass=1e6)
+    still = dataclasses.replace(sc, reference=ref)
+    assert _cost_of(still, sc.controller, [heavy], 0.05, 4.0) == pytest.approx(2 / 6, rel=2e-3)
+    # with limits of 1e-12 N the first axis is clipped at every sample: + mean_i sat_i = 2/6 more
+    clipped = dataclasses.replace(sc.controller, tau_max=np.array([1e-12, 1e3, 1e3, 1e3, 1e3, 1e-12]))
+    assert _cost_of(still, clipped, [heavy], 0.05, 4.0) == pytest.approx(4 / 6, rel=2e-3)
+
+
 # ----------------------------------------------------------------------------- the search
-def test_tuned_gains_beat_the_originals_and_the_file_reproduces_the_cost(tmp_path):
-    r = tn.tune("case3", **TINY, **FAST)
-    assert r.cost <= r.initial_cost and r.cost < 0.5 * r.initial_cost
-    assert r.initial_cost == pytest.approx(tn.evaluate("case3", **FAST), rel=1e-12)
-    assert list(r.history) == sorted(r.history, reverse=True) and r.history[0] <= r.initial_cost
-    assert len(r.history) == r.settings["generations"] + 1
-    assert r.n_evaluations == 30 * len(r.history) + 2 and r.n_plants == 1
-    assert r.check["dt"] == 0.001 and r.check["cost"] <= r.check["initial_cost"]
+def test_reported_costs_are_the_costs_of_the_returned_gains(spied, tmp_path):
+    r, _ = spied
+    sc = qv.load_scenario("case3")
+    assert r.initial_cost == pytest.approx(_cost(sc, "gvc", r.initial_gains), rel=1e-6)
+    assert r.cost == pytest.approx(_cost(sc, "gvc", r.gains), rel=1e-6)
+    assert r.cost < 0.5 * r.initial_cost  # 21 -> 0.02 with these settings
+    assert r.n_plants == 1 and r.check["dt"] == 0.001
+    # the check at the scenario's step is what the gains cost there
+    assert r.check["initial_cost"] == pytest.approx(_cost(sc, "gvc", r.initial_gains, dt=0.001), rel=1e-6)
+    assert r.check["cost"] == pytest.approx(_cost(sc, "gvc", r.gains, dt=0.001), rel=1e-6)
     out = write_tuned_scenario(r, tmp_path / "tuned.toml")
-    sc = qv.load_scenario(out)
+    tuned = qv.load_scenario(out)
     for k, v in r.gains.items():
-        assert np.array_equal(getattr(sc.controller, k), v)
-    assert tn.evaluate(sc, **FAST) == pytest.approx(r.cost, rel=1e-12)
+        assert np.array_equal(getattr(tuned.controller, k), v)
+    assert _cost_of(tuned, tuned.controller, [tuned.plant], **{"dt": FAST["dt"], "T": FAST["t_final"]}) \
+        == pytest.approx(r.cost, rel=1e-6)
+    assert tn.evaluate(tuned, **FAST) == pytest.approx(r.cost, rel=1e-12)
     text = out.read_text()
     assert "--maxiter 3 --popsize 5 --dt 0.05 --t-final 8" in text
     assert f"original gains {r.initial_cost:.6g} -> tuned gains {r.cost:.6g}" in text
     assert "# Case 3 of Herman & Adamski (2017)" in text  # the original's comments are kept
-    res = sc.simulate(t_final=1.0, dt=0.01, log_every=10)
-    assert np.all(np.isfinite(res.nu))
+    assert tomllib.loads(text)["name"] == "case3_tuned" and tuned.name == "case3_tuned"
+
+
+def test_factors_are_the_ratios_of_the_returned_gains(spied):
+    r, _ = spied
+    for label, f in r.factors.items():
+        gain, axes = label.rstrip("]").split("[")
+        for i in ("uvwpqr".index(a) for a in axes):
+            assert r.gains[gain][i] / r.initial_gains[gain][i] == pytest.approx(f, rel=2e-4), label
+    assert set(r.factors) == {f"{g}[{a}]" for g in ("k_D", "k_I", "Lambda") for a in ("uvw", "pqr")}
+    assert any(abs(f - 1) > 0.01 for f in r.factors.values())  # the search moved
+
+
+def test_history_is_the_running_best_of_the_candidates_evaluated(spied):
+    """Each history entry equals the best independently recomputed cost among the candidates run so far."""
+    r, calls = spied
+    sc = qv.load_scenario("case3")
+    # calls: the start, the initial population, one per generation, the rounded result, the check at 1 ms
+    assert len(calls) == 1 + len(r.history) + 1 + 1 and len(r.history) == r.settings["generations"] + 1
+    assert all(n == len(c) for c, n in calls)  # one plant per candidate
+    assert r.n_evaluations == sum(len(c) for c, _ in calls[:-1])
+    assert [len(c) for c, _ in calls[1:-2]] == [30] * len(r.history)  # popsize 5 x 6 factors
+    best = np.inf
+    for (controllers, _), h in zip(calls[1:-2], r.history):
+        best = min(best, min(_cost_of(sc, c, [sc.plant], FAST["dt"], FAST["t_final"]) for c in controllers))
+        assert h == pytest.approx(best, rel=1e-6)
+    assert r.history[0] > 1.01 * r.history[-1]  # the generations did improve on the initial population
+    # the returned gains are the best candidate, rounded to DIGITS significant digits
+    assert r.cost == pytest.approx(r.history[-1], rel=1e-4)
+
+
+def test_a_bad_start_is_improved_by_a_wide_margin(tmp_path):
+    """k_D = k_I = 1, ten times below the paper's (43)-(44): the search must find much better gains."""
+    d = builtin_dict("scenarios", "case3")
+    d["controller"].update(k_D=[1.0] * 6, k_I=[1.0] * 6)
+    path = write(tmp_path / "weak.toml", d)
+    sc = qv.load_scenario(path)
+    r = tn.tune(path, **TINY, **FAST)
+    before, after = _cost(sc, "gvc", r.initial_gains), _cost(sc, "gvc", r.gains)
+    assert r.initial_gains["k_D"] == [1.0] * 6 and before == pytest.approx(r.initial_cost, rel=1e-6)
+    assert after == pytest.approx(r.cost, rel=1e-6)
+    assert after < 0.05 * before  # measured: 49 -> 0.1
+    assert r.factors["k_D[uvw]"] > 2 and r.factors["k_D[pqr]"] > 2  # more damping is what was missing
 
 
 def test_robust_search_evaluates_every_candidate_on_the_same_plants(robust3, tmp_path):
     r = robust3
-    assert r.n_plants == 3 and r.cost <= r.initial_cost
-    assert r.initial_cost == pytest.approx(tn.evaluate("case3", robust=3, seed=1, **FAST), rel=1e-12)
-    assert r.initial_cost != pytest.approx(tn.evaluate("case3", **FAST), rel=1e-6)  # other plants
+    sc = qv.load_scenario("case3")
+    plants = _plants(sc, 3, seed=1)
+    assert r.n_plants == 3
+    assert r.initial_cost == pytest.approx(_cost(sc, "gvc", r.initial_gains, plants), rel=1e-6)
+    assert r.cost == pytest.approx(_cost(sc, "gvc", r.gains, plants), rel=1e-6)
+    assert r.cost < 0.5 * r.initial_cost
+    assert r.initial_cost != pytest.approx(_cost(sc, "gvc", r.initial_gains), rel=1e-3)  # other plants
     out = write_tuned_scenario(r, tmp_path / "robust.toml")
     assert tn.evaluate(out, robust=3, seed=1, **FAST) == pytest.approx(r.cost, rel=1e-12)
     assert "mean over 3 perturbed (+-20%) plants" in out.read_text()
     worst = tn.evaluate(out, robust=3, seed=1, quantile=1.0, **FAST)
-    assert worst >= tn.evaluate(out, robust=3, seed=1, quantile=0.5, **FAST)
+    assert worst == pytest.approx(_cost(sc, "gvc", r.gains, plants, quantile=1.0), rel=1e-6)
+    assert worst > tn.evaluate(out, robust=3, seed=1, quantile=0.5, **FAST)
 
 
 def test_same_seed_same_result(robust3):
@@ -172,16 +300,27 @@ def test_a_law_with_other_gain_names_is_tuned_through_the_adapter(monkeypatch, t
     sc0 = qv.load_scenario("case3")
     sc = dataclasses.replace(sc0, controller=_TwoGainLaw(sc0.controller.model, [10.0] * 6, [10.0] * 6), source=None)
     r = tn.tune(sc, "two_gain", maxiter=1, popsize=2, **FAST)
-    assert set(r.gains) == {"k_P", "k_Z"} and len(r.factors) == 4 and r.cost <= r.initial_cost
+    assert set(r.gains) == {"k_P", "k_Z"} and len(r.factors) == 4
+    as_slotine = qv.SlotineLiController(sc0.controller.model, r.gains["k_P"], r.gains["k_Z"], 1.0)
+    assert r.cost == pytest.approx(_cost_of(sc0, as_slotine, [sc0.plant], FAST["dt"], FAST["t_final"]), rel=1e-6)
+    start = qv.SlotineLiController(sc0.controller.model, [10.0] * 6, [10.0] * 6, 1.0)
+    assert r.initial_cost == pytest.approx(_cost_of(sc0, start, [sc0.plant], FAST["dt"], FAST["t_final"]),
+                                           rel=1e-6)
     with pytest.raises(qv.ConfigError, match="no file"):
         write_tuned_scenario(r, tmp_path / "unused.toml")
 
 
 def test_another_law_starts_from_gains_matched_to_the_scenario_and_holds_its_flags(tmp_path):
     r = tn.tune("case1", "pid", maxiter=1, popsize=1, **FAST)  # case1: actuator limits on
+    sc1 = qv.load_scenario("case1")
     assert r.settings["searched"] == ("K_P", "K_I") and set(r.settings["held"]) == {"K_D", "anti_windup"}
-    assert r.gains["anti_windup"] is True and r.gains["K_D"] == [0.0] * 6 and r.cost <= r.initial_cost
+    assert r.gains["anti_windup"] is True and r.gains["K_D"] == [0.0] * 6
     assert "matched" in r.settings["start"]
+    matched = sc1.controller_for("pid")
+    assert r.initial_gains["K_P"] == matched.K_P.tolist()
+    assert r.initial_cost == pytest.approx(_cost_of(sc1, matched, [sc1.plant], FAST["dt"], FAST["t_final"]),
+                                           rel=1e-6)
+    assert r.cost == pytest.approx(_cost(sc1, "pid", r.gains), rel=1e-6)
     out = write_tuned_scenario(r, tmp_path / "pid.toml")
     ctrl = tomllib.loads(out.read_text())["controller"]
     assert ctrl["type"] == "pid" and not {"k_D", "k_I", "Lambda"} & set(ctrl) and ctrl["saturate"] is True
@@ -257,9 +396,15 @@ def test_command_prints_both_costs_and_writes_a_loadable_file(tmp_path):
     assert res.exit_code == 0, res.output
     before = float(re.search(r"cost of the original gains: (\S+)", res.output).group(1))
     after = float(re.search(r"cost of the tuned gains: +(\S+)", res.output).group(1))
-    assert after <= before
-    assert re.search(r"k_D += \[", res.output) and "wrote" in res.output
-    assert tn.evaluate(out, robust=2, seed=0, **FAST) == pytest.approx(after, rel=1e-5)
+    sc, tuned = qv.load_scenario("case3"), qv.load_scenario(out)
+    plants = _plants(sc, 2, seed=0)
+    # the printed numbers (6 digits) are the costs of the original and of the written gains
+    assert before == pytest.approx(_cost_of(sc, sc.controller, plants, FAST["dt"], FAST["t_final"]), rel=1e-5)
+    assert after == pytest.approx(_cost_of(sc, tuned.controller, plants, FAST["dt"], FAST["t_final"]), rel=1e-5)
+    assert after < 0.5 * before
+    printed = re.search(r"k_D += \[([^\]]*)\]", res.output).group(1)
+    assert np.allclose([float(v) for v in printed.split(",")], tuned.controller.k_D, rtol=1e-5)
+    assert f"wrote {out}" in res.output and tuned.name == "case3_tuned"
 
 
 @pytest.mark.parametrize("args, match", [

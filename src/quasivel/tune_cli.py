@@ -194,7 +194,9 @@ def write_tuned_scenario(result: TuneResult, out) -> Path:
     """Write the tuned scenario: the original file with the ``[controller]`` gains replaced.
 
     A comment header records the command, the costs before and after and the
-    factors. ``vehicle`` (and ``[controller] model``) are rewritten so that they
+    factors. The scenario is renamed ``<name>_tuned`` (``name`` key; a name that
+    already ends in ``_tuned`` is kept), so its runs and plots are told apart from
+    the original's. ``vehicle`` (and ``[controller] model``) are rewritten so that they
     resolve from the new folder: a built-in name stays, a path becomes relative
     to ``out``. The rest of the text, comments included, is kept (tomlkit).
 
@@ -223,7 +225,8 @@ def write_tuned_scenario(result: TuneResult, out) -> Path:
     text = src.read_text(encoding="utf-8")
     data = tomllib.loads(text)
     out_dir = out.absolute().parent
-    root = {"vehicle": _portable(data["vehicle"], src.parent, out_dir)}
+    name = s["name"] if s["name"].endswith("_tuned") else f"{s['name']}_tuned"
+    root = {"name": name, "vehicle": _portable(data["vehicle"], src.parent, out_dir)}
     ctrl = dict(data.get("controller", {}))
     controller = {"type": result.controller, **result.gains}
     if "model" in ctrl:
