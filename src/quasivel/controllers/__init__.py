@@ -51,7 +51,24 @@ def _cls(name: str):
 
 
 def make_controller(name: str, model, gains: dict, tau_max=None):
-    """Build controller ``name`` on ``model`` from a dict of gains; errors name the gain."""
+    """Build controller ``name`` on ``model`` from a dict of gains; errors name the gain.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`CONTROLLERS`.
+    model : Vehicle
+        The controller's model.
+    gains : dict
+        Gain name to value (see :func:`gain_names`).
+    tau_max : array_like, shape (n,), optional
+        Actuator limits (N, N m).
+
+    Raises
+    ------
+    ConfigError
+        With the gain as its key: an unknown, missing or invalid gain.
+    """
     cls = _cls(name)
     allowed = gain_names(cls)
     unknown = sorted(set(gains) - set(allowed))
@@ -75,6 +92,15 @@ def matched_controller(name: str, gvc: GVCController, nu_bar=None):
 
     The damping is linearized at the typical speed ``nu_bar`` (e.g. the mean |nu_d|).
     Slotine-Li (38) takes the GVC gains themselves, as in the paper's Sec. 3.3.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`CONTROLLERS`.
+    gvc : GVCController
+        The controller to match.
+    nu_bar : array_like, shape (n,), optional
+        Typical speed per axis (m/s, rad/s).
     """
     cls = _cls(name)
     if cls is GVCController:

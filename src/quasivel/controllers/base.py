@@ -169,13 +169,27 @@ class LawController(EqualByValue):
         return {"k_D": self.k_D.tolist(), "k_I": self.k_I.tolist(), "Lambda": self.Lambda.tolist()}
 
     def saturate(self, tau_cmd: np.ndarray) -> np.ndarray:
-        """Clip each axis to ``+-tau_max`` (no-op without limits)."""
+        """Clip each axis to ``+-tau_max`` (a copy, unchanged without limits).
+
+        Parameters
+        ----------
+        tau_cmd : ndarray, shape (n,)
+            Commanded generalized forces (N, N m).
+        """
         if self.tau_max is None:
             return tau_cmd.copy()
         return np.clip(tau_cmd, -self.tau_max, self.tau_max)
 
     def lyapunov(self, s: np.ndarray, z: np.ndarray) -> float:
-        """L of (30): ``1/2 s^T M s + 1/2 z^T k_I z`` with the controller's model M."""
+        """L of (30): ``1/2 s^T M s + 1/2 z^T k_I z`` with the controller's model M.
+
+        Parameters
+        ----------
+        s : ndarray, shape (n,)
+            Sliding variable ``nu~ + Lambda z`` (m/s, rad/s).
+        z : ndarray, shape (n,)
+            Integral (14) of the velocity error (m, rad).
+        """
         return 0.5 * float(s @ self.model.M @ s) + 0.5 * float(z @ (self.k_I * z))
 
     def kernel_arrays(self) -> np.ndarray:
@@ -185,7 +199,29 @@ class LawController(EqualByValue):
 
 
 def pack_law(model, K_D, k_I, Lambda, tau_max, kind, g1=None, g2=None, g3=None, model_terms=True) -> np.ndarray:
-    """Pack a law for the kernel: the model (or zeros), ``K_D`` (n x n), ``k_I``, ``Lambda``, limits, kind, gains."""
+    """Pack a law for the kernel: the model (or zeros), ``K_D`` (n x n), ``k_I``, ``Lambda``, limits, kind, gains.
+
+    Parameters
+    ----------
+    model : Vehicle
+        The controller's own model (the hats of (34)).
+    K_D : array_like, shape (n, n)
+        Velocity gain matrix of (27)/(28).
+    k_I, Lambda : array_like, shape (n,)
+        Integral gain and the gain of ``nu_r = nu_d + Lambda z`` (15).
+    tau_max : array_like, shape (n,) or None
+        Actuator limits (N, N m); None for none.
+    kind : int
+        The law's kind, a constant of :mod:`quasivel._kernel` (``LAW28``, ``PID``, ...).
+    g1, g2, g3 : array_like, shape (n,), optional
+        The kind's extra gains (see :func:`quasivel._kernel.law_n`); default zeros.
+    model_terms : bool
+        Pack the model's M, D and g (False for a model-free law: zeros).
+
+    Returns
+    -------
+    ndarray, shape (law_size(n),)
+    """
     n = model.dof
     z = np.zeros(n)
     tau_max = np.full(n, np.inf) if tau_max is None else np.asarray(tau_max, dtype=float)

@@ -33,7 +33,15 @@ __all__ = [
 
 
 def axis_damping(model, nu_bar=None) -> np.ndarray:
-    """Diagonal damping linearized at a typical speed: ``d_i = D_lin,ii + D_quad,ii |nu_bar_i|``."""
+    """Diagonal damping linearized at a typical speed: ``d_i = D_lin,ii + D_quad,ii |nu_bar_i|``.
+
+    Parameters
+    ----------
+    model : Vehicle
+        Its linear and quadratic damping.
+    nu_bar : array_like, shape (n,), optional
+        Typical speed per axis (m/s, rad/s); default 0 (linear damping only).
+    """
     d = np.diag(model.linear_damping).copy()
     if nu_bar is not None:
         d += np.diag(model.quadratic_damping) * np.abs(np.asarray(nu_bar, dtype=float))
@@ -48,6 +56,17 @@ def gvc_axis_polynomial(gvc: GVCController, nu_bar=None) -> tuple[np.ndarray, np
     ``m_i = M_ii``, ``d_i`` the damping linearized at the typical speed ``nu_bar``
     (:func:`axis_damping`) and ``K_D`` of (27); hence ``a1 = Lambda + (d + K_D,ii)/m``
     and ``a0 = ((d + K_D,ii) Lambda + k_I)/m``.
+
+    Parameters
+    ----------
+    gvc : GVCController
+        The controller (its model and gains).
+    nu_bar : array_like, shape (n,), optional
+        Typical speed for the damping (:func:`axis_damping`).
+
+    Returns
+    -------
+    a1, a0 : ndarray, shape (n,)
     """
     m = np.diag(gvc.model.M)
     d = axis_damping(gvc.model, nu_bar)
@@ -76,6 +95,13 @@ class _Baseline(EqualByValue):
         return {g: np.asarray(getattr(self, g)).tolist() for g in self.GAINS}
 
     def saturate(self, tau_cmd):
+        """Clip each axis to ``+-tau_max`` (a copy, unchanged without limits).
+
+        Parameters
+        ----------
+        tau_cmd : ndarray, shape (n,)
+            Commanded generalized forces (N, N m).
+        """
         return tau_cmd.copy() if self.tau_max is None else np.clip(tau_cmd, -self.tau_max, self.tau_max)
 
     def _pack(self, model_terms: bool, K_D, k_I, Lambda, g1, g2, g3) -> np.ndarray:
@@ -140,7 +166,28 @@ class PIDController(_Baseline):
         return self._pack(False, np.diag(self.K_P), self.K_I, np.zeros(n), self.K_D, aw, self.K_I)
 
     def __call__(self, eta, nu, z, nu_d, nu_d_dot, e_prev=None, h=None) -> ControlSignal:
-        """Evaluate the law; ``e_prev`` (previous error) and ``h`` (period) give the derivative term."""
+        """Evaluate the law; ``e_prev`` (previous error) and ``h`` (period) give the derivative term.
+
+        Parameters
+        ----------
+        eta : array_like, shape (n,)
+            Position and Euler angles (m, rad).
+        nu : array_like, shape (n,)
+            Body velocity (m/s, rad/s).
+        z : array_like, shape (n,)
+            Integral (14) of the velocity error (m, rad).
+        nu_d, nu_d_dot : array_like, shape (n,)
+            Desired velocity and its derivative.
+        e_prev : array_like, shape (n,), optional
+            The velocity error at the previous call; None at the first (no derivative term).
+        h : float, optional
+            Control period (s), with ``e_prev``.
+
+        Returns
+        -------
+        ControlSignal
+            With ``terms`` ``gate`` (the anti-windup gate) and ``error``.
+        """
         e = np.asarray(nu_d, dtype=float) - np.asarray(nu, dtype=float)
         tau_cmd = self.K_P * e + self.K_I * np.asarray(z, dtype=float)
         if e_prev is not None:
@@ -181,6 +228,24 @@ class ComputedTorqueController(_Baseline):
         return self._pack(True, np.zeros((n, n)), np.zeros(n), np.zeros(n), self.K_P, self.K_I, np.zeros(n))
 
     def __call__(self, eta, nu, z, nu_d, nu_d_dot) -> ControlSignal:
+        """Evaluate the law.
+
+        Parameters
+        ----------
+        eta : array_like, shape (n,)
+            Position and Euler angles (m, rad).
+        nu : array_like, shape (n,)
+            Body velocity (m/s, rad/s).
+        z : array_like, shape (n,)
+            Integral (14) of the velocity error (m, rad).
+        nu_d, nu_d_dot : array_like, shape (n,)
+            Desired velocity and its derivative.
+
+        Returns
+        -------
+        ControlSignal
+            With ``terms`` ``error``.
+        """
         nu, z = np.asarray(nu, dtype=float), np.asarray(z, dtype=float)
         e = np.asarray(nu_d, dtype=float) - nu
         tau_cmd = self.model.M @ (np.asarray(nu_d_dot) + self.K_P * e + self.K_I * z) + self._model_terms(eta, nu)
@@ -235,6 +300,24 @@ class SlidingModeController(_Baseline):
         return self._pack(True, np.zeros((n, n)), np.zeros(n), self.Lambda, self.K, self.phi, np.zeros(n))
 
     def __call__(self, eta, nu, z, nu_d, nu_d_dot) -> ControlSignal:
+        """Evaluate the law.
+
+        Parameters
+        ----------
+        eta : array_like, shape (n,)
+            Position and Euler angles (m, rad).
+        nu : array_like, shape (n,)
+            Body velocity (m/s, rad/s).
+        z : array_like, shape (n,)
+            Integral (14) of the velocity error (m, rad).
+        nu_d, nu_d_dot : array_like, shape (n,)
+            Desired velocity and its derivative.
+
+        Returns
+        -------
+        ControlSignal
+            With ``terms`` ``s``.
+        """
         nu, z = np.asarray(nu, dtype=float), np.asarray(z, dtype=float)
         e = np.asarray(nu_d, dtype=float) - nu
         s = e + self.Lambda * z

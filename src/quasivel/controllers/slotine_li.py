@@ -28,7 +28,24 @@ class SlotineLiController(LawController):
         return np.diag(self.k_D)
 
     def __call__(self, eta, nu, z, nu_d, nu_d_dot) -> ControlSignal:
-        """Evaluate (38); same arguments as :meth:`GVCController.__call__`."""
+        """Evaluate (38), as :meth:`GVCController.__call__`.
+
+        Parameters
+        ----------
+        eta : array_like, shape (n,)
+            Position and Euler angles (m, rad).
+        nu : array_like, shape (n,)
+            Body velocity (m/s, rad/s).
+        z : array_like, shape (n,)
+            Integral (14) of the velocity error (m, rad).
+        nu_d, nu_d_dot : array_like, shape (n,)
+            Desired velocity and its derivative.
+
+        Returns
+        -------
+        ControlSignal
+            With ``terms`` ``s`` and ``nu_r``.
+        """
         m = self.model
         eta, nu, z = (np.asarray(a, dtype=float) for a in (eta, nu, z))
         nu_d, nu_d_dot = np.asarray(nu_d, dtype=float), np.asarray(nu_d_dot, dtype=float)
