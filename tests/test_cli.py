@@ -332,7 +332,7 @@ def test_paper_report_table_is_well_formed(paper_run):
 def test_diverging_run_exit_3_and_keeps_partial_results(tmp_path):
     out = tmp_path / "out"
     r = invoke("run", diverging_scenario(tmp_path), "--out", out)
-    assert_one_line_error(r.exit_code, r.stdout, r.stderr, "diverged", "t = ", "not finite", code=3)
+    assert_one_line_error(r.exit_code, r.stdout, r.stderr, "diverged", "t = ", "nu[", code=3)
     header, data = read_csv(out / "trajectory.csv")
     assert ",".join(header) == HEADER_6DOF
     assert data.shape[0] >= 1 and np.all(np.isfinite(data))
@@ -387,3 +387,157 @@ def test_non_positive_step_is_a_usage_error(tmp_path, opt, value):
 def test_override_not_multiple_is_reported(tmp_path):
     r = invoke("run", "case3", "--out", tmp_path / "out", "--dt", "0.007", "--t-final", "1")
     assert_one_line_error(r.exit_code, r.stdout, r.stderr, "'t_final'", "whole number", code=2)
+
+
+# --------------------------------------------------------------------------- compare --controllers
+@pytest.mark.parametrize("value, words", [
+    ("", ["no controller given", "gvc, slotine_li"]),
+    (" , ", ["empty name"]),
+    ("gvc,,pid", ["empty name", "entry 2"]),
+    ("gvc,", ["empty name"]),
+    ("gvc,lqr", ["unknown controller 'lqr'", "known: gvc"]),
+    ("pid,gvc,pid", ["'pid' is given twice"]),
+])
+def test_compare_bad_controller_list_is_one_line(tmp_path, value, words):
+    out = tmp_path / "cmp"
+    r = invoke("compare", "case3", "--out", out, "--controllers", value, "--dt", "0.05", "--t-final", "1")
+    assert_one_line_error(r.exit_code, r.stdout, r.stderr, "--controllers", *words, code=2)
+    assert r.stdout == "" and not out.exists()  # nothing run, no empty metrics.csv
+
+
+def test_compare_controllers_with_spaces_are_accepted(tmp_path):
+    r = invoke("compare", "case3", "--out", tmp_path / "cmp", "--controllers", " gvc , pid ", "--dt", "0.05",
+               "--t-final", "1", "--no-plots")
+    assert r.exit_code == 0, r.output
+    lines = (tmp_path / "cmp" / "metrics.csv").read_text().splitlines()
+    assert [line.split(",")[0] for line in lines[1:]] == ["gvc", "pid"]
+
+
+# --------------------------------------------------------------------------- compare: settle max inf explained
+def _still_scenario(tmp_path: Path) -> Path:
+    """Case 3 with a zero reference from rest: the errors (from buoyancy only) stay small and settle."""
+    d = builtin_dict("scenarios", "case3")
+    d["name"] = "still"
+    d["reference"] = {"type": "constant", "values": [0.0] * 6}
+    return write(tmp_path / "still.toml", d)
+
+
+def _settle_max(out: Path) -> list[float]:
+    with open(out / "metrics.csv", newline="") as f:
+        return [float(row["settling_time_max"]) for row in csv.DictReader(f) if row["status"] == "ok"]
+
+
+@pytest.mark.parametrize("scenario", ["case3", "still"])
+def test_compare_explains_settle_max_inf_where_it_prints_it(tmp_path, scenario):
+    scen = "case3" if scenario == "case3" else _still_scenario(tmp_path)
+    out = tmp_path / "cmp"
+    r = invoke("compare", scen, "--out", out, "--controllers", "gvc,pid", "--dt", "0.05", "--t-final", "3",
+               "--no-plots")
+    assert r.exit_code == 0, r.output
+    settle = _settle_max(out)
+    printed_inf = any(line.split()[1] == "ok" and line.split()[4] == "inf"
+                      for line in r.stdout.splitlines()[1:] if len(line.split()) > 4)
+    footnote = [line for line in r.stdout.splitlines() if line.startswith("settle max inf:")]
+    assert printed_inf == any(math.isinf(s) for s in settle)
+    if scenario == "case3":  # 3 s is too short to settle from case 3's initial error
+        assert printed_inf and len(footnote) == 1
+        assert "settling band" in footnote[0] and "0.02 m/s" in footnote[0] and "metrics.csv" in footnote[0]
+    else:
+        assert len(settle) == 2 and all(math.isfinite(s) for s in settle) and not footnote
+
+
+# --------------------------------------------------------------------------- --log-every
+def test_run_log_every_decimates_the_log(tmp_path):
+    out = tmp_path / "run"
+    r = invoke("run", "case3", "--out", out, "--dt", "0.01", "--t-final", "2.05", "--log-every", "10", "--no-plots")
+    assert r.exit_code == 0, r.output
+    _, data = read_csv(out / "trajectory.csv")
+    np.testing.assert_allclose(data[:, 0], np.append(0.1 * np.arange(21), 2.05), atol=1e-9)  # last always logged
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "2.5", "x"])
+def test_log_every_must_be_a_positive_int(tmp_path, value):
+    for cmd in (["run", "case3"], ["compare", "case3"], ["paper"]):
+        r = invoke(*cmd, "--out", tmp_path / "o", "--log-every", value)
+        assert r.exit_code == 2 and "'--log-every'" in r.stderr and "Traceback" not in r.output, (cmd, r.output)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("cmd", [["run", "case3"], ["compare", "case3", "--controllers", "gvc"], ["paper"]])
+def test_log_too_big_suggests_log_every_and_log_every_fixes_it(tmp_path, monkeypatch, cmd):
+    """A log over the memory limit is refused before any work, naming --log-every; that option then works."""
+    monkeypatch.setenv("QUASIVEL_MAX_LOG_BYTES", str(2 * 10**6))  # 2 MB: 10 s at 1 ms (3 MB) does not fit
+    out = tmp_path / "o"
+    r = invoke(*cmd, "--out", out, "--t-final", "10", "--no-plots")
+    err = "\n".join(line for line in r.stderr.splitlines() if not line.startswith("running case"))  # paper's progress
+    assert_one_line_error(r.exit_code, r.stdout, err, "--log-every", code=2)
+    k = int(r.stderr.split("--log-every")[-1].split()[0].strip(")"))
+    assert k >= 2
+    r = invoke(*cmd, "--out", out, "--t-final", "10", "--log-every", str(k), "--no-plots")
+    if cmd[0] == "paper":  # 10 s: some claims are about t >= 30 s, still exit 0
+        assert r.exit_code == 0, r.output
+        csv_path = out / "case3" / "trajectory.csv"
+    elif cmd[0] == "run":
+        assert r.exit_code == 0, r.output
+        csv_path = out / "trajectory.csv"
+    else:
+        assert r.exit_code == 0, r.output
+        assert (out / "metrics.csv").exists()
+        return
+    _, data = read_csv(csv_path)
+    assert data.shape[0] == math.ceil(10000 / k) + 1 - (10000 % k == 0) + (10000 % k == 0)
+
+
+# --------------------------------------------------------------------------- paper: decimated CSVs, diverged cases
+def test_paper_help_documents_the_csv_rate():
+    r = invoke("paper", "--help")
+    assert r.exit_code == 0
+    text = " ".join(r.stdout.split())
+    assert "--log-every" in text and "10 ms" in text and "--log-every 1" in text
+
+
+def test_paper_writes_decimated_csvs_by_default(tmp_path):
+    out = tmp_path / "p"
+    r = invoke("paper", "--out", out, "--dt", "0.001", "--t-final", "1", "--no-plots")
+    assert r.exit_code == 0, r.output
+    for case in ("case1", "case2", "case3"):
+        _, data = read_csv(out / case / "trajectory.csv")
+        np.testing.assert_allclose(data[:, 0], 0.01 * np.arange(101), atol=1e-9)  # one sample per 10 ms
+    full = tmp_path / "full"
+    r = invoke("paper", "--out", full, "--dt", "0.001", "--t-final", "1", "--no-plots", "--log-every", "1")
+    assert r.exit_code == 0, r.output
+    _, data = read_csv(full / "case3" / "trajectory.csv")
+    assert data.shape[0] == 1001
+    # the claims are the same: both are checked on every step
+    claims = lambda p: [line for line in p.read_text().splitlines() if line.startswith("| ")]  # noqa: E731
+    assert claims(out / "report.md") == claims(full / "report.md")
+
+
+@pytest.fixture(scope="module")
+def paper_diverged(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper_dt05") / "p"
+    return invoke("paper", "--out", out, "--dt", "0.5", "--t-final", "10", "--no-plots"), out
+
+
+def test_paper_with_diverged_case_writes_report_and_exits_3(paper_diverged):
+    r, out = paper_diverged
+    assert r.exit_code == 3, r.output
+    err = [line for line in r.stderr.strip().splitlines() if not line.startswith("running ")]
+    assert_one_line_error(r.exit_code, r.stdout, "\n".join(err), "paper: case3 diverged at t = ",
+                          "not checked", str(out / "report.md"), code=3)
+    text = (out / "report.md").read_text()
+    assert "**case3 diverged**" in text
+    c3 = [line for line in text.splitlines() if line.startswith("| 3 |")]
+    assert len(c3) == 4 and all(_cells(row)[3].strip() == "not checked" for row in c3)
+    c3_out = [line for line in r.stdout.splitlines() if line.startswith("  Case 3:")]
+    assert len(c3_out) == 4 and all("not checked" in line for line in c3_out)
+    assert json.loads((out / "case1" / "summary.json").read_text())["status"] == "ok"
+    assert json.loads((out / "case3" / "summary.json").read_text())["status"] == "diverged"
+
+
+def test_program_paper_diverged_subprocess(tmp_path):
+    out = tmp_path / "p"
+    p = run_program("paper", "--out", out, "--dt", "0.5", "--t-final", "5", "--no-plots")
+    assert p.returncode == 3 and "Traceback" not in p.stderr
+    assert p.stderr.strip().splitlines()[-1].startswith("quasivel: error: paper: case3 diverged")
+    assert (out / "report.md").exists()

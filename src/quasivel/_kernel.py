@@ -323,8 +323,9 @@ def finish_metrics(mt, t_end, dt, n_steps, n):
     s = 11 * n
     n_samples = mt[s + 2]
     n_last = 0.0
+    t0 = t_end - n_steps * dt  # sample i is at t0 + i dt, as in accumulate (not i dt: t0 may be != 0)
     for i in range(n_steps + 1):
-        if i * dt >= t_end - 10.0 - 1e-12:
+        if t0 + i * dt >= t_end - 10.0 - 1e-12:
             n_last += 1.0
     for i in range(n):
         mt[7 * n + i] = math.sqrt(mt[7 * n + i] / n_last) if n_last > 0 else 0.0

@@ -52,8 +52,10 @@ def main():
               help="Output directory (created).")
 @click.option("--dt", type=_positive, help="RK4 step (s), overrides the scenario.")
 @click.option("--t-final", type=_positive, help="Horizon (s), overrides the scenario.")
+@click.option("--log-every", type=click.IntRange(min=1), metavar="N",
+              help="Log every N-th step (the last is always logged); default the scenario's log_every (1).")
 @click.option("--no-plots", is_flag=True, help="Skip the PNG figures.")
-def run(scenario, out, dt, t_final, no_plots):
+def run(scenario, out, dt, t_final, log_every, no_plots):
     """Simulate SCENARIO (a built-in name such as case3, or a TOML file).
 
     Writes OUT/trajectory.csv, OUT/summary.json and the figures
@@ -63,7 +65,8 @@ def run(scenario, out, dt, t_final, no_plots):
     from .scenarios import load_scenario
 
     sc = load_scenario(scenario)
-    _, summary = write_run(sc, out, plots=not no_plots, dt=dt, t_final=t_final)
+    click.echo(f"{sc.name}: {sc.describe_reference()}")
+    _, summary = write_run(sc, out, plots=not no_plots, dt=dt, t_final=t_final, log_every=log_every)
     worst = max(a["rms_last_10s"] for a in summary["axes"].values())
     click.echo(f"{sc.name}: {summary['t_final']:g} s simulated; worst RMS error over the last 10 s "
                f"{worst:.3g}; final L = {summary['final_lyapunov']:.3g}; wrote {out}/")
@@ -74,16 +77,36 @@ def run(scenario, out, dt, t_final, no_plots):
               show_default=True, help="Output directory.")
 @click.option("--dt", type=_positive, help="RK4 step (s) for all cases (default: the scenarios' 1 ms).")
 @click.option("--t-final", type=_positive, help="Horizon (s) for all cases (default 60 s).")
+@click.option("--log-every", type=click.IntRange(min=1), metavar="N",
+              help="Log and write every N-th step (1: full rate). Default: claims checked on every step, "
+                   "CSVs decimated to one sample per 10 ms.")
 @click.option("--no-plots", is_flag=True, help="Skip the PNG figures.")
-def paper(out, dt, t_final, no_plots):
-    """Reproduce Cases 1-3 of the paper into OUT/case1..3 and write OUT/report.md."""
+def paper(out, dt, t_final, log_every, no_plots):
+    """Reproduce Cases 1-3 of the paper into OUT/case1..3 and write OUT/report.md.
+
+    By default the claims of report.md and summary.json use every RK4 step, and
+    each trajectory.csv keeps one sample per 10 ms (about 8 MB instead of 82 MB
+    for the three cases); --log-every 1 writes every step. A case that diverges
+    keeps its partial CSV, is marked diverged in report.md with its claims "not
+    checked", and the command exits with code 3 after writing the report.
+    """
     from .report import paper as run_paper
 
-    claims, path = run_paper(out, dt=dt, t_final=t_final, plots=not no_plots,
-                             progress=lambda name: click.echo(f"running {name} ...", err=True))
-    for c in claims:
-        click.echo(f"  Case {c.case}: {'holds   ' if c.holds else 'NOT MET '} {c.claim}")
-    click.echo(f"{sum(c.holds for c in claims)} of {len(claims)} claims hold; report: {path}")
+    rep = run_paper(out, dt=dt, t_final=t_final, log_every=log_every, plots=not no_plots,
+                    progress=lambda name: click.echo(f"running {name} ...", err=True))
+    verdict = {True: "holds      ", False: "NOT MET    ", None: "not checked"}
+    for c in rep.claims:
+        click.echo(f"  Case {c.case}: {verdict[c.holds]} {c.claim}")
+    n_ok = sum(c.holds is True for c in rep.claims)
+    n_unchecked = sum(c.holds is None for c in rep.claims)
+    click.echo(f"{n_ok} of {len(rep.claims)} claims hold"
+               + (f", {n_unchecked} not checked" if n_unchecked else "") + f"; report: {rep.path}")
+    if rep.diverged:
+        f = next(iter(rep.diverged.values()))
+        cases = ", ".join(f"{n} diverged at t = {x.time:.6g} s ({x.quantity})" for n, x in rep.diverged.items())
+        raise SimulationError(f"paper: {cases}; {'its' if len(rep.diverged) == 1 else 'their'} claims are "
+                              f"marked not checked in {rep.path}",
+                              time=f.time, quantity=f.quantity)
 
 
 @main.command()
@@ -94,27 +117,36 @@ def paper(out, dt, t_final, no_plots):
               help="Output directory (created).")
 @click.option("--dt", type=_positive, help="RK4 step (s), overrides the scenario.")
 @click.option("--t-final", type=_positive, help="Horizon (s), overrides the scenario.")
+@click.option("--log-every", type=click.IntRange(min=1), metavar="N",
+              help="Log every N-th step (metrics use the logged samples); default the scenario's log_every (1).")
 @click.option("--no-plots", is_flag=True, help="Skip the overlay figures.")
-def compare(scenario, controllers, out, dt, t_final, no_plots):
+def compare(scenario, controllers, out, dt, t_final, log_every, no_plots):
     """Compare controllers on SCENARIO's plant and reference: OUT/metrics.csv, gains.json, overlays.
 
     Gains come from the scenario's [controllers.NAME] tables, else defaults
-    matched in per-axis bandwidth to its GVC controller.
+    matched in per-axis bandwidth to its GVC controller. "settle max" is the
+    longest settling time over the axes (error within 0.02 m/s or 0.002 rad/s
+    for good); inf means some axis had not settled by the end of the run.
     """
-    from .compare import write_comparison
+    from .compare import parse_controller_list, write_comparison
+    from .metrics import SETTLING_BAND
     from .scenarios import load_scenario
 
+    names = parse_controller_list(controllers, source="--controllers")
     sc = load_scenario(scenario)
-    names = [s.strip() for s in controllers.split(",") if s.strip()]
-    _, rows = write_comparison(sc, out, names, plots=not no_plots, dt=dt, t_final=t_final)
+    _, rows = write_comparison(sc, out, names, plots=not no_plots, dt=dt, t_final=t_final, log_every=log_every)
     click.echo(f"{'controller':16s} {'status':8s} {'IAE total':>10s} {'ISE total':>10s} {'settle max [s]':>14s} "
                f"{'energy [J]':>11s}")
     for name, r in rows.items():
         if r["status"] != "ok":
-            click.echo(f"{name:16s} {r['status']:8s} (stopped at t = {r['stopped_at']:.3g} s)")
+            click.echo(f"{name:16s} {r['status']:8s} (stopped at t = {r['stopped_at']:.3g} s: {r['quantity']})")
             continue
         click.echo(f"{name:16s} {'ok':8s} {r['iae_total']:10.4g} {r['ise_total']:10.4g} "
                    f"{r['settling_time_max']:14.4g} {r['control_energy_total']:11.4g}")
+    if any(r["status"] == "ok" and r["settling_time_max"] == float("inf") for r in rows.values()):
+        band = SETTLING_BAND[sc.plant.dof]
+        click.echo(f"settle max inf: some axis was still outside its settling band ({band.max():g} m/s, "
+                   f"{band.min():g} rad/s) at the end of the run; settling_time_<axis> in metrics.csv says which.")
     click.echo(f"wrote {out}/metrics.csv")
 
 
