@@ -39,7 +39,8 @@ def test_a_wrong_length_is_an_error_naming_the_argument_and_the_length(arg, leng
     args[arg] = np.ones(length)
     with pytest.raises(ValueError, match=rf"^RealTimeLaw: {arg} must have {expected} entries.*got {length}$") as e:
         RT6(**args)
-    assert isinstance(e.value, qv.QuasivelError) and "\n" not in str(e.value)
+    assert isinstance(e.value, qv.ArgumentError) and isinstance(e.value, qv.QuasivelError)
+    assert "\n" not in str(e.value)
 
 
 def test_a_3_dof_law_wants_3_dof_inputs():

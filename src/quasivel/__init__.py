@@ -9,7 +9,7 @@ model (1)-(2), the decomposition M = Upsilon^-T N Upsilon^-1, the controller
 from .batch import BatchResult, simulate_batch
 from .controllers import CONTROLLERS, GVCController, RealTimeLaw, SlotineLiController, gvc_torque_nu_form
 from .decomposition import decompose
-from .errors import ConfigError, DecompositionError, GainError, QuasivelError, SimulationError
+from .errors import ArgumentError, ConfigError, DecompositionError, GainError, QuasivelError, SimulationError
 from .references import VelocityReference, constant, paper39, piecewise_linear, sinusoids
 from .scenarios import Scenario, builtin_scenarios, load_scenario
 from .simulate import Result, simulate, simulate_closed_loop, simulate_ivp
@@ -18,6 +18,7 @@ from .vehicle import Vehicle, builtin_vehicles, load_vehicle
 __version__ = "0.1.0"
 
 __all__ = [
+    "ArgumentError",
     "BatchResult",
     "CONTROLLERS",
     "ConfigError",
