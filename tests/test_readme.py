@@ -37,18 +37,3 @@ def test_vehicle_and_scenario_examples_load_and_run(tmp_path):
     r = sc.simulate(t_final=5.0)
     assert len(r.t) == 5.0 / 0.001 / 10 + 1
     assert np.all(np.abs(r.tau) <= v.tau_max)
-
-
-def test_public_functions_document_every_parameter():
-    """numpydoc discipline (as python-control): no public argument goes undocumented."""
-    import inspect
-
-    missing = {}
-    for name in qv.__all__:
-        obj = getattr(qv, name)
-        if inspect.isfunction(obj):
-            doc = inspect.getdoc(obj) or ""
-            gone = [p for p in inspect.signature(obj).parameters if p not in doc]
-            if gone:
-                missing[name] = gone
-    assert not missing

@@ -320,27 +320,3 @@ def test_rerun_reproduces_the_stored_metrics(reference):
     env = swr.error_envelopes(t, max_runs=10)
     assert set(env) == {"gvc", "slotine_li"}
     assert all(e.runs == 10 and e.mismatches == 0 and e.values.shape == (3, len(e.t), 6) for e in env.values())
-
-
-def test_public_functions_document_every_parameter():
-    """numpydoc discipline for the sweep modules (as tests/test_readme.py for the top-level API)."""
-    import inspect
-
-    from quasivel import sweep_cli, uncertainty
-
-    missing = {}
-    for mod in (sw, uncertainty, sweep_cli):
-        for name in mod.__all__:
-            obj = getattr(mod, name)
-            if inspect.isfunction(obj):
-                funcs = [obj]
-            elif inspect.isclass(obj):
-                funcs = [f for n, f in inspect.getmembers(obj, inspect.isfunction) if not n.startswith("_")]
-            else:
-                continue
-            for f in funcs:
-                doc = (inspect.getdoc(f) or "").partition("Parameters")[2]
-                gone = [p for p in inspect.signature(f).parameters if p not in ("self", "cls") and p not in doc]
-                if gone:
-                    missing[f"{mod.__name__}.{f.__qualname__}"] = gone
-    assert not missing

@@ -55,7 +55,13 @@ class BatchResult:
         return len(self.status)
 
     def run(self, i: int) -> dict:
-        """Metrics of run i as a dict of plain floats / lists."""
+        """Metrics of run i as a dict of plain floats / lists.
+
+        Parameters
+        ----------
+        i : int
+            Index of the run, 0 <= i < B.
+        """
         out = {"status": str(self.status[i]), "steps": int(self.steps[i])}
         for k, v in self.metrics.items():
             out[k] = v[i].tolist() if v.ndim == 2 else float(v[i])

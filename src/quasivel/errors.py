@@ -46,7 +46,15 @@ class ConfigError(QuasivelError, ValueError):
         super().__init__(f"{prefix}: {problem}" if prefix else problem)
 
     def located(self, source: str | None = None, prefix: str | None = None) -> "ConfigError":
-        """A copy of this error with the file and a key prefix filled in."""
+        """A copy of this error with the file and a key prefix filled in.
+
+        Parameters
+        ----------
+        source : str, optional
+            The file (or argument) the error belongs to; kept if the error already names one.
+        prefix : str, optional
+            Prepended to the key with a dot, e.g. ``"plant"`` turns ``mass`` into ``plant.mass``.
+        """
         key = self.key
         if prefix:
             key = f"{prefix}.{key}" if key else prefix

@@ -19,13 +19,25 @@ PITCH_SINGULARITY_MARGIN = 1e-6
 
 
 def Smtrx(a) -> np.ndarray:
-    """Skew-symmetric matrix S(a) with ``S(a) @ b == np.cross(a, b)`` (Fossen 2011, eq. 2.10)."""
+    """Skew-symmetric matrix S(a) with ``S(a) @ b == np.cross(a, b)`` (Fossen 2011, eq. 2.10).
+
+    Parameters
+    ----------
+    a : array_like, shape (3,)
+        The vector of the cross product.
+    """
     a = np.asarray(a, dtype=float)
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 def Rzyx(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Rotation matrix from body to NED for zyx Euler angles (Fossen 2011, eq. 2.18)."""
+    """Rotation matrix from body to NED for zyx Euler angles (Fossen 2011, eq. 2.18).
+
+    Parameters
+    ----------
+    phi, theta, psi : float
+        Roll, pitch and yaw (rad).
+    """
     cphi, sphi = np.cos(phi), np.sin(phi)
     cth, sth = np.cos(theta), np.sin(theta)
     cpsi, spsi = np.cos(psi), np.sin(psi)
@@ -40,6 +52,11 @@ def Rzyx(phi: float, theta: float, psi: float) -> np.ndarray:
 
 def Tzyx(phi: float, theta: float) -> np.ndarray:
     """Euler-angle rate matrix, ``Theta_dot = Tzyx @ [p, q, r]`` (Fossen 2011, eq. 2.28).
+
+    Parameters
+    ----------
+    phi, theta : float
+        Roll and pitch (rad).
 
     Raises
     ------
@@ -61,13 +78,25 @@ def Tzyx(phi: float, theta: float) -> np.ndarray:
 
 
 def Rz(psi: float) -> np.ndarray:
-    """Planar rotation R(psi), the 3-DOF J(eta) (Fossen 2011, eq. 2.41)."""
+    """Planar rotation R(psi), the 3-DOF J(eta) (Fossen 2011, eq. 2.41).
+
+    Parameters
+    ----------
+    psi : float
+        Yaw (rad).
+    """
     c, s = np.cos(psi), np.sin(psi)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def J(eta) -> np.ndarray:
-    """Transformation J(eta) of kinematics (2), 6x6 or 3x3 from the length of ``eta``."""
+    """Transformation J(eta) of kinematics (2), 6x6 or 3x3 from the length of ``eta``.
+
+    Parameters
+    ----------
+    eta : array_like, shape (6,) or (3,)
+        ``[x y z phi theta psi]`` or ``[x y psi]`` (m, rad); only the angles matter.
+    """
     eta = np.asarray(eta, dtype=float)
     if eta.shape == (3,):
         return Rz(eta[2])

@@ -48,24 +48,50 @@ def _two_panels(result, data, names, ylabels, title):
 
 
 def plot_desired(result):
-    """Fig. 3: desired linear and angular velocities."""
+    """Fig. 3: desired linear and angular velocities.
+
+    Parameters
+    ----------
+    result : Result
+        A logged run (:func:`quasivel.simulate`).
+    """
     names = [f"{k}_d" for k in result.labels]
     return _two_panels(result, result.nu_d, names, ("[m/s]", "[rad/s]"), "desired velocities")
 
 
 def plot_errors(result):
-    """Figs. 4, 6, 8: velocity errors Delta nu = nu_d - nu."""
+    """Figs. 4, 6, 8: velocity errors Delta nu = nu_d - nu.
+
+    Parameters
+    ----------
+    result : Result
+        A logged run (:func:`quasivel.simulate`).
+    """
     names = [f"Δ{k}" for k in result.labels]
     return _two_panels(result, result.error, names, ("[m/s]", "[rad/s]"), "velocity errors")
 
 
 def plot_control(result):
-    """Figs. 5, 7, 9: applied forces and torques (after saturation)."""
+    """Figs. 5, 7, 9: applied forces and torques (after saturation).
+
+    Parameters
+    ----------
+    result : Result
+        A logged run (:func:`quasivel.simulate`).
+    """
     return _two_panels(result, result.tau, _TAU_NAMES[result.dof], ("[N]", "[N m]"), "applied forces / torques")
 
 
 def save_figures(result, out_dir) -> list[Path]:
-    """Write the three figures as PNG files into ``out_dir``; returns their paths."""
+    """Write the three figures as PNG files into ``out_dir``; returns their paths.
+
+    Parameters
+    ----------
+    result : Result
+        A logged run (:func:`quasivel.simulate`).
+    out_dir : str or Path
+        Folder of ``desired_velocities.png``, ``velocity_errors.png`` and ``control.png`` (created).
+    """
     out = Path(out_dir)
     paths = []
     for name, fn in (("desired_velocities", plot_desired), ("velocity_errors", plot_errors),

@@ -133,7 +133,18 @@ class Scenario:
 
     def controller_for(self, name: str):
         """The controller ``name`` for this scenario: the scenario's own, one given in its
-        ``[controllers.<name>]`` table, or defaults matched in bandwidth to its GVC controller."""
+        ``[controllers.<name>]`` table, or defaults matched in bandwidth to its GVC controller.
+
+        Parameters
+        ----------
+        name : str
+            A key of :data:`quasivel.CONTROLLERS`.
+
+        Raises
+        ------
+        ConfigError
+            No table for ``name`` and a scenario controller that is neither GVC nor Slotine-Li.
+        """
         if name == self.controller.name:
             return self.controller
         if name in self.baselines:
@@ -151,7 +162,14 @@ class Scenario:
         return matched_controller(name, gvc, nu_bar=nu_bar)
 
     def simulate(self, **overrides):
-        """Run with optional overrides of ``t_final``, ``dt``, ``control_period``, ``log_every``, ``eta0``, ``nu0``."""
+        """Run the scenario with :func:`quasivel.simulate_closed_loop`.
+
+        Parameters
+        ----------
+        **overrides
+            Any of :attr:`OVERRIDES`: ``t_final``, ``dt``, ``control_period``, ``log_every``,
+            ``eta0``, ``nu0``, ``z0``; None keeps the scenario's value (docs/scenarios.md).
+        """
         from .simulate import simulate_closed_loop
 
         unknown = sorted(set(overrides) - set(self.OVERRIDES))
@@ -208,7 +226,22 @@ def _referenced_vehicle(name_or_path, here, source, key) -> Vehicle:
 
 
 def scenario_from_dict(data: dict[str, Any], *, source: str | None = None, name: str | None = None) -> Scenario:
-    """Build a Scenario from the contents of a scenario file; relative vehicle paths resolve next to it."""
+    """Build a Scenario from the contents of a scenario file; relative vehicle paths resolve next to it.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML (every key: docs/scenarios.md).
+    source : str, optional
+        The file it came from: named in errors, and the folder relative vehicle paths start from.
+    name : str, optional
+        The scenario's name when ``data`` has no ``name`` key (default ``"scenario"``).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``source``, the key and the problem.
+    """
     spec = _config.parse(_ScenarioFile, data, source=source)
     here = Path(source).parent if source else None
     nominal = _referenced_vehicle(spec.vehicle, here, source, "vehicle")

@@ -98,6 +98,11 @@ class Result:
 
         Numbers are written in their shortest round-trip form (reading them back
         gives the same doubles), by Apache Arrow's C++ CSV writer.
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file (overwritten).
         """
         import pyarrow as pa
         import pyarrow.csv as pacsv
@@ -111,7 +116,13 @@ class Result:
         return path
 
     def to_json(self, path) -> Path:
-        """Write metadata and all logged arrays to a JSON file."""
+        """Write metadata and all logged arrays to a JSON file.
+
+        Parameters
+        ----------
+        path : str or Path
+            The JSON file (overwritten).
+        """
         path = Path(path)
         doc = {
             "metadata": self.metadata,
@@ -122,7 +133,13 @@ class Result:
         return path
 
     def truncated(self, k: int) -> "Result":
-        """The first k samples."""
+        """The first k samples.
+
+        Parameters
+        ----------
+        k : int
+            Number of samples kept (recorded as ``metadata["truncated_at_sample"]``).
+        """
         arrays = {a: getattr(self, a)[:k] for a in ("t", "eta", "nu", "nu_d", "tau", "tau_cmd", "z", "lyapunov")}
         return Result(**arrays, metadata={**self.metadata, "truncated_at_sample": k})
 
@@ -161,7 +178,13 @@ def _initial_state(n: int, eta0, nu0, z0) -> np.ndarray:
 
 
 def plant_arrays(plant: Vehicle) -> np.ndarray:
-    """The plant's constants as the flat array of :mod:`quasivel._kernel` (``plant_size(n)`` entries)."""
+    """The plant's constants as the flat array of :mod:`quasivel._kernel` (``plant_size(n)`` entries).
+
+    Parameters
+    ----------
+    plant : Vehicle
+        The simulated vehicle.
+    """
     return np.concatenate([
         plant.M.ravel(), plant.M_inv.ravel(), plant.linear_damping.ravel(), plant.quadratic_damping.ravel(),
         [plant.weight, plant.buoyancy], plant.r_g, plant.r_b,

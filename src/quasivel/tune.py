@@ -6,7 +6,8 @@ with :func:`scipy.optimize.differential_evolution`. Every generation of the
 population is one :func:`~quasivel.batch.simulate_batch` call of
 ``candidates x plants`` closed loops. The command line ``quasivel tune`` and
 the writer of the tuned scenario file, :func:`quasivel.tune_cli.write_tuned_scenario`,
-are in :mod:`quasivel.tune_cli`; the method is described in docs/tuning.md.
+are in :mod:`quasivel.tune_cli`, the search space (axis groups, factors) in
+:mod:`quasivel.tune_space`; the method is described in docs/tuning.md.
 
 Parametrization
     Gain ``g`` on axis ``i`` is ``g0_i * 10**x[g, G(i)]``: the starting gain
@@ -40,10 +41,12 @@ import numpy as np
 
 from . import _config
 from .batch import simulate_batch
-from .controllers import CONTROLLERS, gain_names
+from .controllers import gain_names
 from .errors import ConfigError, GainError
 from .scenarios import Scenario, scenario_from_dict
-from .vehicle import DOF_LABELS, Vehicle
+from .tune_space import (DEFAULT_GROUPS, DIGITS, Parametrization, law_class, parametrization, parse_groups,
+                         round_significant)
+from .vehicle import Vehicle
 
 __all__ = [
     "DEFAULT_GROUPS",
@@ -70,190 +73,8 @@ DIVERGED_COST = 1e6
 SATURATION_WEIGHT = 1.0
 #: Half-width of the default plant perturbation of robust mode: factors uniform in 1 +- SPREAD.
 SPREAD = 0.2
-#: Default axis groups that share one factor per gain.
-DEFAULT_GROUPS = {6: "uvw,pqr", 3: "uv,r"}
-#: Significant digits of the tuned gains (the written file holds exactly the evaluated gains).
-DIGITS = 6
 #: Axes sharing a unit (m/s or rad/s), for the normalisation of the cost.
 _UNIT_GROUPS = {6: ((0, 1, 2), (3, 4, 5)), 3: ((0, 1), (2,))}
-
-
-# ----------------------------------------------------------------------------- the gains
-def _law(name: str):
-    try:
-        return CONTROLLERS[name]
-    except (KeyError, TypeError):
-        raise ConfigError(f"unknown controller '{name}' (known: {', '.join(sorted(CONTROLLERS))})") from None
-
-
-def parse_groups(text: str | None, dof: int) -> tuple[tuple[int, ...], ...]:
-    """Axis groups from axis letters, e.g. ``"uvw,pqr"`` or ``"u,v,w,p,q,r"`` (one factor per axis).
-
-    Parameters
-    ----------
-    text : str or None
-        Groups separated by commas, each a string of axis letters (``u v w p q r``, 3 DOF ``u v r``);
-        every axis in exactly one group. ``None`` gives :data:`DEFAULT_GROUPS`.
-    dof : {6, 3}
-        Degrees of freedom of the vehicle.
-
-    Returns
-    -------
-    tuple of tuple of int
-        Axis indices per group.
-
-    Raises
-    ------
-    ConfigError
-        An unknown letter, an empty group, or an axis in no group or in two.
-    """
-    text = DEFAULT_GROUPS[dof] if text is None else str(text)
-    labels = DOF_LABELS[dof]
-    groups, seen = [], []
-    for item in (s.strip() for s in text.split(",")):
-        if not item:
-            raise ConfigError(f"groups '{text}': empty group; write axis letters separated by commas, "
-                              f"e.g. {DEFAULT_GROUPS[dof]}")
-        axes = []
-        for ch in item:
-            if ch not in labels:
-                raise ConfigError(f"groups '{text}': no axis '{ch}' (axes: {' '.join(labels)})")
-            i = labels.index(ch)
-            if i in seen:
-                raise ConfigError(f"groups '{text}': axis '{ch}' is in two groups")
-            seen.append(i)
-            axes.append(i)
-        groups.append(tuple(axes))
-    missing = [labels[i] for i in range(dof) if i not in seen]
-    if missing:
-        raise ConfigError(f"groups '{text}': axis {', '.join(missing)} in no group")
-    return tuple(groups)
-
-
-@dataclass(frozen=True, eq=False)
-class Parametrization:
-    """The search space: ``gain[axes] = base[axes] * 10**x[j]`` for each parameter j.
-
-    Attributes
-    ----------
-    base : dict
-        The starting values of the searched gains: ndarray, shape (n,), or float for a scalar gain.
-    fixed : dict
-        The law's other parameters, held at their starting values (flags, gains with a zero entry).
-    params : tuple of (str, tuple of int or None)
-        Per search dimension, the gain and its axes (None: a scalar gain).
-    span : float
-        Factors lie in ``[1/span, span]``.
-    axis_labels : tuple of str
-        Names of the axes (``u v w p q r`` or ``u v r``).
-    order : tuple of str
-        The law's parameter names, the order of :meth:`gains`.
-    """
-
-    base: dict
-    fixed: dict
-    params: tuple
-    span: float
-    axis_labels: tuple
-    order: tuple = ()
-
-    @property
-    def dims(self) -> int:
-        """Number of factors searched."""
-        return len(self.params)
-
-    @property
-    def labels(self) -> tuple[str, ...]:
-        """One label per factor, e.g. ``k_D[uvw]``."""
-        return tuple(g if axes is None else f"{g}[{''.join(self.axis_labels[i] for i in axes)}]"
-                     for g, axes in self.params)
-
-    @property
-    def bounds(self) -> list[tuple[float, float]]:
-        """Bounds of the log10 factors."""
-        h = math.log10(self.span)
-        return [(-h, h)] * self.dims
-
-    def gains(self, x, digits: int | None = None) -> dict:
-        """All parameters of the law for the log10 factors ``x`` (shape (dims,)).
-
-        The searched gains are rounded to ``digits`` significant digits if given.
-        """
-        out = {k: (np.array(v, dtype=float) if np.ndim(v) else float(v)) for k, v in self.base.items()}
-        for (g, axes), xj in zip(self.params, np.asarray(x, dtype=float)):
-            if axes is None:
-                out[g] = out[g] * 10.0**xj
-            else:
-                out[g][list(axes)] *= 10.0**xj
-        if digits is not None:
-            out = {k: (np.array([_round(a, digits) for a in v]) if np.ndim(v) else _round(v, digits))
-                   for k, v in out.items()}
-        merged = {**self.fixed, **out}
-        return {k: merged[k] for k in self.order if k in merged}
-
-
-def _round(v: float, digits: int) -> float:
-    return float(f"{float(v):.{digits}g}")
-
-
-def _positive_values(value, n: int):
-    """``value`` as a positive float or n positive floats (a diagonal matrix gives its diagonal), else None."""
-    if isinstance(value, (bool, np.bool_)) or value is None:
-        return None
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        return None
-    if a.ndim == 2 and a.shape == (n, n) and np.all(a == np.diag(np.diag(a))):
-        a = np.diag(a).copy()
-    if a.ndim > 1 or (a.ndim == 1 and a.shape != (n,)) or not np.all(np.isfinite(a) & (a > 0)):
-        return None
-    return a if a.ndim else float(a)
-
-
-def parametrization(scenario: Scenario, controller: str, groups: str | None = None,
-                    span: float = 10.0) -> Parametrization:
-    """The search space of law ``controller`` around its starting gains in ``scenario``.
-
-    The start is :meth:`Scenario.controller_for`: the scenario's controller, its
-    ``[controllers.<name>]`` table, or gains matched in bandwidth to its GVC law.
-    Every parameter of :func:`gain_names` whose start is positive (a scalar or one
-    entry per axis) is searched; the others (flags such as ``anti_windup``, a
-    gain with a zero entry such as the PID's default ``K_D = 0``) are held.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        Supplies the starting gains and the DOF.
-    controller : str
-        The law, a key of :data:`quasivel.CONTROLLERS`.
-    groups : str, optional
-        Axis groups sharing one factor per gain, see :func:`parse_groups`.
-    span : float
-        Factors lie in ``[1/span, span]``.
-
-    Raises
-    ------
-    ConfigError
-        No starting gains for the law, or none of its parameters can be searched.
-    """
-    law = _law(controller)
-    start = scenario.controller_for(controller)
-    n = start.model.dof
-    base, fixed = {}, {}
-    for g in gain_names(law):
-        value = getattr(start, g, None)
-        v = _positive_values(value, n)
-        if v is not None:
-            base[g] = v
-        elif value is not None:
-            fixed[g] = value
-    if not base:
-        raise ConfigError(f"controller '{controller}' has no positive gain to search")
-    axis_groups = parse_groups(groups, n)
-    params = tuple((g, axes) for g in base for axes in (axis_groups if np.ndim(base[g]) else (None,)))
-    return Parametrization(base=base, fixed=fixed, params=params, span=float(span), axis_labels=DOF_LABELS[n],
-                           order=gain_names(law))
 
 
 # ----------------------------------------------------------------------------- the plants
@@ -421,7 +242,7 @@ def _load(scenario) -> tuple[Scenario, str]:
 def _settings(scenario, controller, robust, seed, dt, t_final, quantile, sampler):
     sc, arg = _load(scenario)
     name = controller if controller is not None else sc.controller.name
-    law = _law(name)
+    law = law_class(name)
     robust, seed = _count(robust, "robust", 0), _count(seed, "seed", 0)
     dt = _positive(sc.options["dt"] if dt is None else dt, "dt")
     t_final = _positive(sc.options["t_final"] if t_final is None else t_final, "t_final")
@@ -594,7 +415,7 @@ def tune(scenario, controller: str = "gvc", robust: int = 0, seed: int = 0, maxi
         initial_cost=initial_cost,
         n_evaluations=evaluated[0],
         history=tuple(history),
-        factors={lab: _round(10.0**xj, 4) for lab, xj in zip(param.labels, x)},
+        factors={lab: round_significant(10.0**xj, 4) for lab, xj in zip(param.labels, x)},
         at_bounds=tuple(lab for lab, xj in zip(param.labels, x) if abs(xj) >= h - 1e-3),
         n_plants=len(problem.plants),
         check=check,

@@ -180,16 +180,34 @@ class Vehicle:
         return DOF_LABELS[self.dof]
 
     def coriolis(self, nu) -> np.ndarray:
-        """C(nu) = C_RB(nu) + C_A(nu), skew-symmetric (Fossen 2011, Thm. 3.2)."""
+        """C(nu) = C_RB(nu) + C_A(nu), skew-symmetric (Fossen 2011, Thm. 3.2).
+
+        Parameters
+        ----------
+        nu : array_like, shape (n,)
+            Body velocity (m/s, rad/s).
+        """
         return coriolis_matrix(self.M, np.asarray(nu, dtype=float))
 
     def damping(self, nu) -> np.ndarray:
-        """D(nu) with ``D[i, j] = D_lin[i, j] + D_quad[i, j] |nu_j|``."""
+        """D(nu) with ``D[i, j] = D_lin[i, j] + D_quad[i, j] |nu_j|``.
+
+        Parameters
+        ----------
+        nu : array_like, shape (n,)
+            Body velocity (m/s, rad/s).
+        """
         nu = np.asarray(nu, dtype=float)
         return self.linear_damping + self.quadratic_damping * np.abs(nu)[None, :]
 
     def restoring(self, eta) -> np.ndarray:
-        """g(eta): restoring forces and moments (Fossen 2011, eq. 4.6); zero in 3 DOF."""
+        """g(eta): restoring forces and moments (Fossen 2011, eq. 4.6); zero in 3 DOF.
+
+        Parameters
+        ----------
+        eta : array_like, shape (n,)
+            Position and Euler angles (m, rad).
+        """
         eta = np.asarray(eta, dtype=float)
         if self.dof == 3:
             return np.zeros(3)
@@ -210,18 +228,40 @@ class Vehicle:
         )
 
     def acceleration(self, eta, nu, tau) -> np.ndarray:
-        """nu_dot from (1): ``M^-1 (tau - C(nu) nu - D(nu) nu - g(eta))``."""
+        """nu_dot from (1): ``M^-1 (tau - C(nu) nu - D(nu) nu - g(eta))``.
+
+        Parameters
+        ----------
+        eta : array_like, shape (n,)
+            Position and Euler angles (m, rad).
+        nu : array_like, shape (n,)
+            Body velocity (m/s, rad/s).
+        tau : array_like, shape (n,)
+            Generalized forces in body axes (N, N m).
+        """
         nu = np.asarray(nu, dtype=float)
         rhs = np.asarray(tau, dtype=float) - (self.coriolis(nu) + self.damping(nu)) @ nu - self.restoring(eta)
         return self.M_inv @ rhs
 
     def kinetic_energy(self, nu) -> float:
-        """``1/2 nu^T M nu`` (J); equals ``1/2 xi^T N xi`` for ``xi = Upsilon^-1 nu``."""
+        """``1/2 nu^T M nu`` (J); equals ``1/2 xi^T N xi`` for ``xi = Upsilon^-1 nu``.
+
+        Parameters
+        ----------
+        nu : array_like, shape (n,)
+            Body velocity (m/s, rad/s).
+        """
         nu = np.asarray(nu, dtype=float)
         return 0.5 * float(nu @ self.M @ nu)
 
     def quasi_velocity(self, nu) -> np.ndarray:
-        """``xi = Upsilon^-1 nu``, the inverse of (3)."""
+        """``xi = Upsilon^-1 nu``, the inverse of (3).
+
+        Parameters
+        ----------
+        nu : array_like, shape (n,)
+            Body velocity (m/s, rad/s).
+        """
         return solve_triangular(self.Upsilon, np.asarray(nu, dtype=float), unit_diagonal=True)
 
     # ----------------------------------------------------------------- variants
@@ -379,7 +419,17 @@ class _VehicleFile(_config.Closed):
 
 
 def vehicle_from_dict(data: dict, *, source: str | None = None, name: str | None = None) -> Vehicle:
-    """Build a Vehicle from the contents of a vehicle file; errors name ``source`` and the key."""
+    """Build a Vehicle from the contents of a vehicle file; errors name ``source`` and the key.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML (docs/vehicles.md).
+    source : str, optional
+        The file it came from, named in errors.
+    name : str, optional
+        The vehicle's name when ``data`` has no ``name`` key.
+    """
     spec = _config.parse(_VehicleFile, data, source=source)
     kwargs = spec.model_dump()
     kwargs["name"] = spec.name or name or "vehicle"
