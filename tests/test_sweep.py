@@ -1,4 +1,7 @@
-"""Monte Carlo sweeps: the SPEC, reproducibility across backends, resume after a kill, refusals, the report."""
+"""Monte Carlo sweeps: the SPEC, reproducibility across backends, resume after a kill, refusals, the report.
+
+Faults, concurrency, the Dask backend (a real cluster) and resume identity: tests/test_sweep_faults.py.
+"""
 
 import hashlib
 import os
@@ -148,15 +151,6 @@ def test_indefinite_draws_are_invalid_rows(tmp_path):
 def test_two_local_workers_give_identical_rows(reference, tmp_path):
     path = tmp_path / "w2.sqlite"
     _sweep(path, workers=2, chunk_size=5)
-    _assert_same(reference, path)
-
-
-def test_dask_cluster_gives_identical_rows(reference, tmp_path):
-    distributed = pytest.importorskip("distributed")
-    path = tmp_path / "dask.sqlite"
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:
-        _sweep(path, cluster=cluster.scheduler_address, chunk_size=6)
     _assert_same(reference, path)
 
 

@@ -17,60 +17,43 @@ The database schema is in ``docs/sweeps.md``.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import multiprocessing
 import os
 import signal
-import sqlite3
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from . import _kernel
+from . import sweep_store as store
 from .batch import simulate_batch
 from .controllers import LawController
 from .errors import ConfigError, GainError, QuasivelError
 from .scenarios import Scenario, load_scenario
 from .simulate import _steps
+from .sweep_store import AXIS_METRICS, SCALAR_METRICS, SCHEMA_VERSION
 from .uncertainty import UncertaintySpec, load_spec
 
 __all__ = [
-    "SweepSummary", "run_sweep", "sweep_controller", "load_sweep_scenario", "SCHEMA_VERSION", "AXIS_METRICS",
-    "SCALAR_METRICS",
+    "SweepSummary", "run_sweep", "sweep_controller", "load_sweep_scenario", "limit_worker_threads",
+    "worker_threads", "SCHEMA_VERSION", "AXIS_METRICS", "SCALAR_METRICS",
 ]
 
-#: Version of the database layout, stored in ``meta``.
-SCHEMA_VERSION = 1
-#: Per-axis metrics (JSON arrays of n numbers in ``runs``), as in :mod:`quasivel.batch`.
-AXIS_METRICS = tuple(_kernel.AXIS_METRICS)
-#: Scalar metrics (REAL columns in ``runs``).
-SCALAR_METRICS = tuple(_kernel.SCALAR_METRICS[:2])
-#: Meta fields that must agree for a file to be resumed, with their names in messages.
-_IDENTITY = {
-    "scenario": "scenario",
-    "scenario_sha256": "scenario file (its text changed)",
-    "spec": "uncertainty SPEC",
-    "seed": "seed",
-    "dt": "dt",
-    "t_final": "t_final",
-    "controllers": "controllers",
-    "model_sha256": "plant, controller model, gains or initial state",
-}
-_SQLITE_MAGIC = b"SQLite format 3\x00"
-_RUN_COLUMNS = ("sample", "controller", "seed", "status", "steps", "reason", "params",
-                *SCALAR_METRICS, *AXIS_METRICS)
 #: One chunk at a time per process: the kernel is already parallel, and the BLAS
 #: thread limit of the sampling is process-wide.
 _CHUNK_LOCK = threading.Lock()
+#: numba threads per chunk in a worker process (see limit_worker_threads); None in the sweep's own process.
+_THREAD_CAP: int | None = None
 
 
 # ----------------------------------------------------------------------------- controllers
@@ -128,39 +111,6 @@ def load_sweep_scenario(name_or_path) -> tuple[Scenario, UncertaintySpec | None]
     return sc, sc.uncertainty
 
 
-def _sha256_of_file(source: str | None) -> str:
-    if not source:
-        return "none"
-    try:
-        return hashlib.sha256(Path(source).read_bytes()).hexdigest()
-    except OSError:
-        return "unreadable"
-
-
-def _vehicle_params(v) -> dict:
-    keys = ("dof", "mass", "inertia", "added_mass", "linear_damping", "quadratic_damping", "r_g", "r_b",
-            "weight", "buoyancy", "tau_max")
-    return {k: None if getattr(v, k) is None else np.asarray(getattr(v, k), dtype=float).tolist() for k in keys}
-
-
-def _model_sha256(scenario: Scenario, controllers: Sequence[LawController]) -> str:
-    """Hash of the numbers a run depends on besides the draws: plant, laws, reference, initial state.
-
-    Raw parameters only (no derived matrices), written with exact float reprs,
-    so the hash is the same on every machine.
-    """
-    ref = scenario.reference
-    doc = {
-        "plant": _vehicle_params(scenario.plant),
-        "controllers": [{"name": c.name, "model": _vehicle_params(c.model), **c.gains,
-                         "tau_max": None if c.tau_max is None else c.tau_max.tolist()}
-                        for c in sorted(controllers, key=lambda c: c.name)],
-        "reference": {k: np.asarray(getattr(ref, k)).tolist() for k in ("offset", "terms", "times", "values")},
-        "options": {k: scenario.options.get(k) for k in ("control_period", "eta0", "nu0")},
-    }
-    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
-
-
 # ----------------------------------------------------------------------------- the work of one chunk
 @dataclass(frozen=True, eq=False)
 class _Context:
@@ -199,12 +149,24 @@ def _draw(ctx: _Context, sample: int):
     return ctx.spec.sample(ctx.scenario.plant, np.random.default_rng([ctx.seed, sample]))
 
 
+def _stop_reason(res, b: int) -> str | None:
+    """What stopped run ``b`` early, as the batch engine reports it (``nu[2] (w) at t = 3.5 s``); None if it finished."""
+    quantity = getattr(res, "quantity", None)
+    if str(res.status[b]) == "ok" or quantity is None or not str(quantity[b]):
+        return None
+    return f"{quantity[b]} at t = {float(res.stopped_at[b]):g} s"
+
+
 def _run_chunk(ctx: _Context, samples: Sequence[int]) -> list[tuple]:
     """Draw the plants of ``samples``, run them under every controller in one batch, return DB rows."""
     from threadpoolctl import threadpool_limits
 
     # one chunk at a time per process; tiny matrices (6 x 6): BLAS threads only cost
     with _CHUNK_LOCK, threadpool_limits(1, user_api="blas"):
+        if _THREAD_CAP is not None:
+            import numba
+
+            numba.set_num_threads(_THREAD_CAP)
         draws = [_draw(ctx, i) for i in samples]
         valid = [k for k, (v, _, _) in enumerate(draws) if v is not None]
         K = len(ctx.controllers)
@@ -225,18 +187,43 @@ def _run_chunk(ctx: _Context, samples: Sequence[int]) -> list[tuple]:
                              *([None] * len(SCALAR_METRICS)), *([None] * len(AXIS_METRICS))))
                 continue
             b = position[k] * K + c
-            rows.append((int(i), name, ctx.seed, str(res.status[b]), int(res.steps[b]), None, pjson,
+            rows.append((int(i), name, ctx.seed, str(res.status[b]), int(res.steps[b]), _stop_reason(res, b), pjson,
                          *(_finite(res.metrics[m][b]) for m in SCALAR_METRICS),
                          *(_json(res.metrics[m][b]) for m in AXIS_METRICS)))
     return rows
 
 
+def limit_worker_threads(threads: int | None):
+    """Cap numba's threads for every chunk this process runs from now on (None: no cap).
+
+    numba's thread count is per thread, so the cap is applied by each chunk in
+    the thread that runs it (a Dask worker runs tasks in a pool of threads).
+    Set by the local workers' initializer and by the Dask worker plugin
+    :class:`quasivel.sweep_dask.NumbaThreads`.
+
+    Parameters
+    ----------
+    threads : int or None
+        At least 1; more than numba's default count is reduced to it.
+    """
+    global _THREAD_CAP
+    if threads is None:
+        _THREAD_CAP = None
+        return
+    import numba
+
+    _THREAD_CAP = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
+
+
+def worker_threads() -> int | None:
+    """The cap set by :func:`limit_worker_threads` in this process, or None."""
+    return _THREAD_CAP
+
+
 def _init_worker(threads: int):
     """Local worker process: Ctrl-C is the parent's business; share the cores; die with the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    import numba
-
-    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    limit_worker_threads(threads)
     parent = os.getppid()
 
     def watch():  # a parent killed by SIGKILL cannot stop its pool: leave on its own
@@ -247,201 +234,79 @@ def _init_worker(threads: int):
     threading.Thread(target=watch, daemon=True, name="quasivel-parent-watch").start()
 
 
-# ----------------------------------------------------------------------------- the database
-def _connect(path: Path, *, readonly: bool = False) -> sqlite3.Connection:
-    uri = path.resolve().as_uri() + ("?mode=ro" if readonly else "?mode=rwc")
-    try:
-        con = sqlite3.connect(uri, uri=True, isolation_level=None, timeout=30.0)
-    except sqlite3.OperationalError as exc:
-        raise ConfigError(f"cannot open: {exc}", source=str(path)) from None
-    return con
+# ----------------------------------------------------------------------------- local workers
+#: Times a chunk may be in flight when its pool breaks (a worker killed) before the sweep gives up.
+_MAX_ATTEMPTS = 3
 
 
-def _check_sqlite(path: Path):
-    """A non-empty file must start with the SQLite header (SQLite itself takes a short file for an empty one)."""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(len(_SQLITE_MAGIC))
-    except FileNotFoundError:
-        return
-    if head and head != _SQLITE_MAGIC:
-        raise ConfigError("is not a SQLite file (left untouched)", source=str(path))
+def _new_pool(workers: int) -> ProcessPoolExecutor:
+    import numba
+
+    threads = max(1, numba.config.NUMBA_NUM_THREADS // workers)
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_init_worker, initargs=(threads,))
 
 
-def _tables(con: sqlite3.Connection, path: Path) -> set[str]:
-    try:
-        return {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-    except sqlite3.DatabaseError:
-        con.close()
-        raise ConfigError("is not a SQLite file (left untouched)", source=str(path)) from None
-
-
-def _read_meta(con: sqlite3.Connection) -> dict[str, str]:
-    return dict(con.execute("SELECT key, value FROM meta"))
-
-
-def _same(field_: str, ours: str, theirs: str | None) -> bool:
-    if theirs is None:
-        return False
-    if field_ in ("dt", "t_final"):
-        return float(ours) == float(theirs)
-    if field_ == "controllers":
-        return sorted(ours.split(",")) == sorted(theirs.split(","))
-    return ours == theirs
-
-
-def _schema() -> list[str]:
-    metric_cols = ", ".join([f"{m} REAL" for m in SCALAR_METRICS] + [f"{m} TEXT" for m in AXIS_METRICS])
-    return [
-        "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)",
-        "CREATE TABLE IF NOT EXISTS runs (sample INTEGER NOT NULL, controller TEXT NOT NULL, seed INTEGER NOT NULL, "
-        "status TEXT NOT NULL, steps INTEGER NOT NULL, reason TEXT, params TEXT NOT NULL, "
-        f"{metric_cols}, PRIMARY KEY (sample, controller))",
-    ]
-
-
-def _open_for_sweep(path: Path, meta: dict[str, str]) -> sqlite3.Connection:
-    """Create the file, or check that it belongs to this sweep; never modifies a foreign file."""
-    if path.is_dir():
-        raise ConfigError("is a directory, expected a .sqlite file", source=str(path))
-    _check_sqlite(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    con = _connect(path)
-    tables = _tables(con, path)
-    try:
-        if tables and not {"meta", "runs"} <= tables:
-            raise ConfigError("is a SQLite file but not a quasivel sweep (no meta/runs tables); left untouched",
-                              source=str(path))
-        if not tables:
-            con.execute("PRAGMA journal_mode = WAL")
-            con.execute("BEGIN IMMEDIATE")
-            for stmt in _schema():
-                con.execute(stmt)
-            con.executemany("INSERT OR IGNORE INTO meta (key, value) VALUES (?, ?)", meta.items())
-            con.execute("COMMIT")
-        con.execute("PRAGMA synchronous = NORMAL")  # WAL + NORMAL: a killed process never corrupts the file
-        theirs = _read_meta(con)
-        for key, label in _IDENTITY.items():
-            if not _same(key, meta[key], theirs.get(key)):
-                raise ConfigError(
-                    f"written by another sweep: {label} is {theirs.get(key)!r} there, {meta[key]!r} here "
-                    "(to resume, give the same scenario, SPEC, seed, dt, t_final and controllers; "
-                    "or choose another --out)", source=str(path), key=key)
-    except sqlite3.OperationalError as exc:
-        con.close()
-        raise ConfigError(f"cannot write: {exc}", source=str(path)) from None
-    except BaseException:
-        con.close()
-        raise
-    return con
-
-
-def _commit(con: sqlite3.Connection, rows: list[tuple]):
-    """One chunk, one transaction: all its rows or none."""
-    sql = f"INSERT OR IGNORE INTO runs ({', '.join(_RUN_COLUMNS)}) VALUES ({', '.join('?' * len(_RUN_COLUMNS))})"
-    con.execute("BEGIN IMMEDIATE")
-    try:
-        con.executemany(sql, rows)
-    except BaseException:
-        con.execute("ROLLBACK")
-        raise
-    con.execute("COMMIT")
-
-
-def _done_samples(con: sqlite3.Connection, n_controllers: int) -> set[int]:
-    q = "SELECT sample FROM runs GROUP BY sample HAVING count(*) >= ?"
-    return {r[0] for r in con.execute(q, (n_controllers,))}
-
-
-# ----------------------------------------------------------------------------- backends
 def _run_local(ctx, chunks, workers, on_rows):
+    """Run ``chunks`` here (``workers == 1``) or in a pool of spawned processes, committing as they finish.
+
+    A worker that dies (SIGKILL, out of memory) breaks the pool: a new pool
+    runs the chunks that were in flight again, one at a time, so that a chunk
+    which kills its worker is found; one that does so ``_MAX_ATTEMPTS`` times
+    alone ends the sweep with a one-line error naming its samples.
+    """
+    chunks = iter(chunks)
     if workers == 1:
         for ch in chunks:
             on_rows(_run_chunk(ctx, ch))
         return
-    import numba
+    retry: deque = deque()  # chunks of a broken pool, run again before new ones
+    isolate: set[int] = set()  # ... and one at a time (by first sample) until each has finished
+    deaths: dict[int, int] = {}
+    pending: dict = {}
+    pool, clean = None, False
 
-    threads = max(1, numba.config.NUMBA_NUM_THREADS // workers)
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_init_worker, initargs=(threads,))
-    pending: set = set()
-    todo = iter(chunks)
-    clean = False
+    def next_chunk():
+        return retry.popleft() if retry else next(chunks, None)
+
     try:
-        for ch in _take(todo, 2 * workers):
-            pending.add(pool.submit(_run_chunk, ctx, ch))
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                try:
-                    rows = fut.result()
-                except BrokenProcessPool:
-                    raise QuasivelError(
-                        "a worker process died (killed, out of memory, or started from a script without "
-                        "`if __name__ == '__main__':`, which the spawned workers re-import); finished chunks "
-                        "are saved") from None
-                on_rows(rows)
-                for ch in _take(todo, 1):
-                    pending.add(pool.submit(_run_chunk, ctx, ch))
+        while True:
+            if pool is None:
+                pool = _new_pool(workers)
+            while len(pending) < (1 if isolate else 2 * workers) and (ch := next_chunk()) is not None:
+                pending[pool.submit(_run_chunk, ctx, ch)] = ch
+            if not pending:
+                break
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            if not any(isinstance(f.exception(), BrokenProcessPool) for f in finished):
+                for fut in finished:
+                    on_rows(fut.result())
+                    isolate.discard(pending.pop(fut)[0])
+                continue
+            pool.shutdown(wait=True, cancel_futures=True)  # a broken pool: every future is now done
+            pool = None
+            alone = len(pending) == 1
+            for fut, ch in sorted(pending.items(), key=lambda fc: fc[1][0]):
+                if fut.done() and not fut.cancelled() and fut.exception() is None:
+                    on_rows(fut.result())
+                    isolate.discard(ch[0])
+                    continue
+                if fut.done() and not fut.cancelled() and not isinstance(fut.exception(), BrokenProcessPool):
+                    raise fut.exception()
+                if alone:
+                    deaths[ch[0]] = deaths.get(ch[0], 0) + 1
+                    if deaths[ch[0]] >= _MAX_ATTEMPTS:
+                        raise QuasivelError(
+                            f"a worker process died {_MAX_ATTEMPTS} times while running samples {ch[0]}..{ch[-1]} "
+                            "(killed, out of memory, or started from a script without `if __name__ == "
+                            "'__main__':`, which the spawned workers re-import); finished chunks are saved")
+                retry.append(ch)
+                isolate.add(ch[0])
+            pending.clear()
         clean = True
     finally:
-        pool.shutdown(wait=clean, cancel_futures=True)
-
-
-def _dask_client(cluster):
-    """``(client, owned)`` for a scheduler address, or the given client."""
-    try:
-        import distributed
-    except ImportError:
-        raise ConfigError("a cluster needs the Dask distributed package: pip install 'dask[distributed]'",
-                          key="cluster") from None
-    if isinstance(cluster, distributed.Client):
-        return cluster, False
-    try:
-        return distributed.Client(cluster, timeout="20s", set_as_default=False), True
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        raise ConfigError(f"cannot reach the Dask scheduler at {cluster}: {exc}", key="cluster") from None
-
-
-def _run_dask(ctx, chunks, client, on_rows):
-    import distributed
-
-    if not chunks:
-        return
-    futures = distributed.as_completed(loop=client.loop)
-    in_flight: set = set()
-    try:
-        [ctx_future] = client.scatter([ctx], broadcast=True, hash=False)
-        limit = max(4, 2 * sum(client.nthreads().values()))
-        todo = iter(chunks)
-
-        def submit(ch):
-            f = client.submit(_run_chunk, ctx_future, ch, pure=False)
-            in_flight.add(f)
-            futures.add(f)
-
-        for ch in _take(todo, limit):
-            submit(ch)
-        for fut in futures:
-            rows = fut.result()
-            in_flight.discard(fut)
-            fut.release()
-            on_rows(rows)
-            for ch in _take(todo, 1):
-                submit(ch)
-    finally:
-        if in_flight:
-            client.cancel(list(in_flight))
-
-
-def _take(it, k: int) -> list:
-    out = []
-    for _ in range(k):
-        try:
-            out.append(next(it))
-        except StopIteration:
-            break
-    return out
+        if pool is not None:
+            pool.shutdown(wait=clean, cancel_futures=True)
 
 
 # ----------------------------------------------------------------------------- the sweep
@@ -457,7 +322,7 @@ class SweepSummary:
         Samples requested; ``samples_in_file`` may be more (an earlier, longer sweep).
     controllers : tuple of str
     new_runs : int
-        Rows added by this call (samples x controllers); 0 if the file was complete.
+        Rows this call inserted (a row already in the file is not counted); 0 if the file was complete.
     status_counts : dict
         Rows of the file by status (``ok``, ``diverged``, ``singular``, ``invalid``).
     """
@@ -531,9 +396,13 @@ def run_sweep(
     Raises
     ------
     ConfigError
-        Malformed SPEC or option; a file that is not SQLite, not a sweep, or
-        written by a sweep with another scenario, SPEC, seed, dt, t_final or
-        controllers (the message names the field).
+        Malformed SPEC or option; a file that is not SQLite, not a sweep, in use
+        by another sweep, or written by a sweep with another scenario, SPEC,
+        seed, dt, t_final, controllers, model, code version or CPU (the message
+        names the field).
+    QuasivelError
+        A chunk killed its worker process repeatedly; Dask workers with other
+        code or CPUs.
     OSError
         The output path cannot be created.
     """
@@ -554,63 +423,66 @@ def run_sweep(
     laws = tuple(sweep_controller(n, scenario) for n in names)
     from . import __version__
 
-    meta = {
-        "schema_version": str(SCHEMA_VERSION),
-        "scenario": scenario.name,
-        "scenario_source": scenario.source or "",
-        "scenario_sha256": _sha256_of_file(scenario.source),
-        "model_sha256": _model_sha256(scenario, laws),
-        "spec": spec.canonical(),
-        "seed": str(seed),
-        "dt": repr(dt),
-        "t_final": repr(t_final),
-        "controllers": ",".join(names),
-        "dof": str(scenario.plant.dof),
-        "labels": ",".join(scenario.plant.labels),
-        "axis_metrics": ",".join(AXIS_METRICS),
-        "quasivel_version": __version__,
-        "rng": "numpy.random.default_rng([seed, sample]); one spawned stream per uncertain parameter",
-    }
     path = Path(out_path)
-    client, own_client = _dask_client(cluster) if cluster is not None else (None, False)
-    try:
-        con = _open_for_sweep(path, meta)
-    except BaseException:
-        if own_client:
-            client.close()
-        raise
-    ctx = _Context(scenario, spec, seed, names, laws, dt, t_final)
-    new = 0
-    try:
-        done = _done_samples(con, len(names))
-        todo = [i for i in range(samples) if i not in done]
-        chunks = [todo[k : k + chunk_size] for k in range(0, len(todo), chunk_size)]
+    with ExitStack() as stack:
+        client = None
+        if cluster is not None:
+            try:
+                from . import sweep_dask
+            except ImportError:
+                raise ConfigError("a cluster needs the Dask distributed package: pip install 'dask[distributed]'",
+                                  key="cluster") from None
+            client, own_client = sweep_dask.dask_client(cluster)
+            if own_client:
+                stack.callback(client.close)
+            code, cpu = sweep_dask.cluster_identity(client)
+        else:
+            code, cpu = store.process_identity()
+        meta = {
+            "schema_version": str(SCHEMA_VERSION),
+            "scenario": scenario.name,
+            "scenario_source": scenario.source or "",
+            "scenario_sha256": store.scenario_sha256(scenario),
+            "model_sha256": store.model_sha256(scenario, laws),
+            "spec": spec.canonical(),
+            "seed": str(seed),
+            "dt": repr(dt),
+            "t_final": repr(t_final),
+            "controllers": ",".join(names),
+            "dof": str(scenario.plant.dof),
+            "labels": ",".join(scenario.plant.labels),
+            "axis_metrics": ",".join(AXIS_METRICS),
+            "quasivel_version": __version__,
+            "code": code,
+            "cpu": cpu,
+            "rng": "numpy.random.default_rng([seed, sample]); one spawned stream per uncertain parameter",
+        }
+        store.check_sqlite(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        stack.enter_context(store.SweepLock(path))
+        con = store.open_for_sweep(path, meta)
+        stack.callback(con.close)
+        stack.callback(store.checkpoint, con)  # runs first: the finished chunks into the file, the WAL emptied
+        ctx = _Context(scenario, spec, seed, names, laws, dt, t_final)
+        new = 0
+        chunks = store.plan_chunks(con, samples, len(names), chunk_size)
         from tqdm import tqdm
 
-        bar = tqdm(total=samples * len(names), initial=(samples - len(todo)) * len(names), unit="run",
-                   desc=scenario.name, disable=not (progress and sys.stderr.isatty()), file=sys.stderr,
-                   dynamic_ncols=True)
+        bar = stack.enter_context(tqdm(
+            total=samples * len(names), initial=store.done_count(con, samples, len(names)) * len(names),
+            unit="run", desc=scenario.name, disable=not (progress and sys.stderr.isatty()), file=sys.stderr,
+            dynamic_ncols=True))
 
         def on_rows(rows):
             nonlocal new
-            _commit(con, rows)
-            new += len(rows)
+            new += store.commit(con, rows)
             bar.update(len(rows))
 
-        try:
-            if client is not None:
-                _run_dask(ctx, chunks, client, on_rows)
-            else:
-                _run_local(ctx, chunks, workers, on_rows)
-        finally:
-            bar.close()
+        if client is not None:
+            sweep_dask.run_dask(ctx, chunks, client, on_rows, (code, cpu))
+        else:
+            _run_local(ctx, chunks, workers, on_rows)
         counts = dict(con.execute("SELECT status, count(*) FROM runs GROUP BY status ORDER BY status"))
         in_file = con.execute("SELECT count(DISTINCT sample) FROM runs").fetchone()[0]
-    finally:
-        con.close()
-        if own_client:
-            client.close()
     return SweepSummary(path=path, samples=samples, controllers=names, new_runs=new, samples_in_file=in_file,
                         status_counts=counts)
-
-

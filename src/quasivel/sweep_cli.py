@@ -39,10 +39,29 @@ _UNITS = {6: ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s"), 3: ("m/s", "m/s",
 _TAU_UNITS = {6: ("N", "N", "N", "N m", "N m", "N m"), 3: ("N", "N", "N m")}
 
 
+class _Count(click.ParamType):
+    """A whole number >= 1, also in scientific notation (``1e6``)."""
+
+    name = "integer"
+
+    def convert(self, value, param, ctx):
+        try:
+            n = int(value)
+        except (TypeError, ValueError):
+            try:
+                f = float(value)
+                n = int(f) if f.is_integer() else None
+            except (TypeError, ValueError, OverflowError):
+                n = None
+        if n is None or n < 1:
+            self.fail(f"{value!r} is not a whole number >= 1 (e.g. 2000 or 1e6)", param, ctx)
+        return n
+
+
 # ----------------------------------------------------------------------------- commands
 @click.command()
 @click.argument("scenario")
-@click.option("--samples", type=click.IntRange(min=1), required=True, help="Number of sampled plants.")
+@click.option("--samples", type=_Count(), required=True, help="Number of sampled plants (e.g. 2000 or 1e6).")
 @click.option("--seed", type=click.IntRange(min=0), required=True,
               help="Seed; sample i draws from numpy.random.default_rng([seed, i]).")
 @click.option("--uncertainty", "spec", metavar="SPEC",
@@ -64,7 +83,8 @@ def sweep(scenario, samples, seed, spec, dt, t_final, workers, cluster, controll
 
     Running the same command again resumes: finished runs are skipped, a larger
     --samples adds runs. A file from a sweep with another scenario, SPEC, seed,
-    dt, t_final or controllers is refused. See docs/sweeps.md.
+    dt, t_final or controllers, or written by other code or on another CPU, is
+    refused; so is a file another sweep is writing. See docs/sweeps.md.
     """
     from .sweep import run_sweep
 
@@ -347,7 +367,8 @@ def _markdown(table: SweepTable, envelopes: dict, note: str | None, figures: lis
     for st in ("ok", "diverged", "singular", "invalid"):
         L.append(f"| {st} | " + " | ".join(str(int(np.sum(table.mask(c, st)))) for c in names) + " |")
     L += ["", "`invalid`: the draw is not a valid vehicle (e.g. M not positive definite), nothing was run; "
-          "`diverged`: the state became non-finite; `singular`: the pitch reached +-90 deg.", ""]
+          "`diverged`: a state or force became non-finite or left its divergence bound; `singular`: the pitch "
+          "reached the +-90 deg singularity (the worst runs below say what stopped each run, and when).", ""]
     L += ["## RMS velocity error over the last 10 s", "", "Over the `ok` runs.", ""]
     L += _distribution_table(table, "rms_last_10s")
     L += ["", "## |Velocity error| at t_final", ""]
@@ -381,7 +402,9 @@ def _markdown(table: SweepTable, envelopes: dict, note: str | None, figures: lis
               + " | parameters |", "|---:|---:|---|---:|" + "---:|" * n + "---|"]
         for k, (score, r) in enumerate(rows, 1):
             rms = table.metrics["rms_last_10s"][r]
-            L.append(f"| {k} | {table.sample[r]} | {table.status[r]} | {_fmt(score) if np.isfinite(score) else 'inf'} | "
+            status = f"{table.status[r]} ({table.reason[r]})" if table.status[r] != "ok" and table.reason[r] \
+                else table.status[r]
+            L.append(f"| {k} | {table.sample[r]} | {status} | {_fmt(score) if np.isfinite(score) else 'inf'} | "
                      + " | ".join(_fmt(x) for x in rms) + f" | {_params_text(table.params[r])} |")
         L.append("")
     invalid = np.flatnonzero(table.mask(names[0], "invalid"))

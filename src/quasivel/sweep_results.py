@@ -19,8 +19,9 @@ import numpy as np
 
 from .errors import ConfigError, SimulationError
 from .simulate import Result, simulate_closed_loop
-from .sweep import (_RUN_COLUMNS, AXIS_METRICS, SCALAR_METRICS, _check_sqlite, _connect, _Context, _draw,
-                    _model_sha256, _read_meta, _sha256_of_file, _tables, load_sweep_scenario, sweep_controller)
+from .sweep import _Context, _draw, load_sweep_scenario, sweep_controller
+from .sweep_store import (AXIS_METRICS, RUN_COLUMNS, SCALAR_METRICS, check_sqlite, connect, model_sha256, read_meta,
+                          scenario_sha256, tables)
 from .uncertainty import parse_spec
 
 __all__ = ["SweepTable", "Envelope", "read_sweep", "rerun", "error_envelopes"]
@@ -105,22 +106,22 @@ def read_sweep(path) -> SweepTable:
     path = Path(path)
     if not path.is_file():
         raise ConfigError("no such file", source=str(path))
-    _check_sqlite(path)
-    con = _connect(path, readonly=True)
+    check_sqlite(path)
+    con = connect(path, readonly=True)
     try:
-        tables = _tables(con, path)
-        if not {"meta", "runs"} <= tables:
+        found = tables(con, path)
+        if not {"meta", "runs"} <= found:
             raise ConfigError("is a SQLite file but not a quasivel sweep (no meta/runs tables)", source=str(path))
-        meta = _read_meta(con)
+        meta = read_meta(con)
         order = {c: k for k, c in enumerate(meta["controllers"].split(","))}
-        rows = con.execute(f"SELECT {', '.join(_RUN_COLUMNS)} FROM runs ORDER BY sample").fetchall()
+        rows = con.execute(f"SELECT {', '.join(RUN_COLUMNS)} FROM runs ORDER BY sample").fetchall()
     except sqlite3.DatabaseError as exc:
         raise ConfigError(f"cannot read: {exc}", source=str(path)) from None
     finally:
         con.close()
     rows.sort(key=lambda r: (r[0], order.get(r[1], len(order))))
     n = int(meta["dof"])
-    col = {c: j for j, c in enumerate(_RUN_COLUMNS)}
+    col = {c: j for j, c in enumerate(RUN_COLUMNS)}
     nan_row = [math.nan] * n
     metrics = {m: np.array([math.nan if r[col[m]] is None else r[col[m]] for r in rows], dtype=float)
                for m in SCALAR_METRICS}
@@ -148,8 +149,8 @@ def _context_from_meta(meta: dict) -> _Context:
     scenario, _ = load_sweep_scenario(source)
     names = tuple(meta["controllers"].split(","))
     laws = tuple(sweep_controller(n, scenario) for n in names)
-    if (_sha256_of_file(scenario.source) != meta["scenario_sha256"]
-            or _model_sha256(scenario, laws) != meta["model_sha256"]):
+    if (scenario_sha256(scenario) != meta["scenario_sha256"]
+            or model_sha256(scenario, laws) != meta["model_sha256"]):
         raise ConfigError(f"scenario {source} changed since the sweep was run; its runs cannot be re-simulated")
     return _Context(scenario, parse_spec(meta["spec"]), int(meta["seed"]), names, laws,
                     float(meta["dt"]), float(meta["t_final"]))
