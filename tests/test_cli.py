@@ -485,7 +485,8 @@ def test_log_too_big_suggests_log_every_and_log_every_fixes_it(tmp_path, monkeyp
         assert (out / "metrics.csv").exists()
         return
     _, data = read_csv(csv_path)
-    assert data.shape[0] == math.ceil(10000 / k) + 1 - (10000 % k == 0) + (10000 % k == 0)
+    steps = [i for i in range(10001) if i % k == 0 or i == 10000]  # every k-th step and the last
+    np.testing.assert_allclose(data[:, 0], 0.001 * np.array(steps), atol=1e-9)
 
 
 # --------------------------------------------------------------------------- paper: decimated CSVs, diverged cases

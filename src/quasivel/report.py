@@ -211,8 +211,9 @@ def _c1_ty(r):
 def _c2_after30(idx, unit, thr):
     def check(r):
         a1, a2 = _max_after(r["case1"], idx, 30.0), _max_after(r["case2"], idx, 30.0)
-        return (f"max |error| for t ≥ 30 s: Case 1 {a1:.3g}, Case 2 {a2:.3g} {unit} (acceptable: < {2 * thr:g} {unit})",
-                a2 >= a1 and a2 < 2 * thr)
+        return (f"max |error| for t ≥ 30 s: Case 1 {a1:.3g}, Case 2 {a2:.3g} {unit} "
+                f"(acceptable: < {2 * thr:g} {unit})", a2 >= a1 and a2 < 2 * thr)
+
     return check
 
 
