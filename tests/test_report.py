@@ -162,6 +162,20 @@ def test_paper_with_a_diverged_case_still_writes_report(diverged_paper):
     assert "- **case3**" in text and "**Diverged**" in text
 
 
+def test_a_diverged_case1_leaves_the_case2_comparisons_unchecked():
+    """Case 2's claims compare with Case 1: without Case 1 they are not checked; Case 3's are."""
+    t = 0.01 * np.arange(4001)
+    e = np.zeros((4001, 6))
+    e[:, 0] = 0.5 * np.exp(-t)
+    r = synthetic(t, e, tau=np.tile([5.0, 1.0, 1.0, 1.0, 3.0, 1.0], (4001, 1)))
+    fail = report.CaseFailure(time=3.25, quantity="nu[2] (w)", message="diverged")
+    claims = report.evaluate_claims(None, r, r, failures={"case1": fail})
+    by_case = {k: [c for c in claims if c.case == k] for k in "123"}
+    assert all(c.holds is None and "case1 diverged at t = 3.25 s (nu[2] (w))" in c.measured
+               for k in "12" for c in by_case[k])
+    assert len(by_case["2"]) == 3 and all(c.checked for c in by_case["3"])
+
+
 def test_claims_past_the_horizon_are_not_checked():
     """A 10 s run cannot say anything about t >= 30 s: those claims are 'not checked', not a crash."""
     t = 0.01 * np.arange(1001)
