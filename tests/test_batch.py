@@ -84,3 +84,60 @@ def test_long_run_logs_only_what_is_asked():
     r = SC3.simulate(dt=0.01, t_final=600.0, log_every=100)
     assert len(r.t) == 601 and r.t[-1] == pytest.approx(600.0)
     assert r.nu.base is not None and r.nu.base.shape[0] == 601  # the log was sized for the samples, not the steps
+
+
+@pytest.mark.parametrize("kw, key, what", [
+    (dict(plants=[]), "plants", "plant"),
+    (dict(plants=[], controllers=[]), "plants", "plant"),
+    (dict(controllers=[]), "controllers", "controller"),
+])
+def test_an_empty_batch_is_a_clear_error(kw, key, what):
+    """Before issue 7: NumPy's 'need at least one array to stack'."""
+    with pytest.raises(qv.ConfigError, match=rf"^key '{key}': need at least one {what}, got an empty sequence$"):
+        qv.simulate_batch(SC3, dt=0.05, t_final=1.0, **kw)
+
+
+_THREADS = """
+import sys, threading
+import numpy as np
+import numba
+import quasivel as qv
+
+sc = qv.load_scenario("case3")
+rng = np.random.default_rng(3)
+plants = [sc.plant.scaled(linear_damping=rng.uniform(0.5, 1.5)) for _ in range(24)]
+kw = dict(dt=0.02, t_final=20.0, chunk=2)
+seq = [qv.simulate_batch(sc, plants[i::2], **kw) for i in range(2)]
+out = [None, None]
+start = threading.Barrier(2)
+
+def work(i):
+    start.wait()
+    for _ in range(5):
+        out[i] = qv.simulate_batch(sc, plants[i::2], **kw)
+
+threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+assert numba.threading_layer() == "workqueue", numba.threading_layer()
+for s, o in zip(seq, out):
+    assert list(o.status) == ["ok"] * 12
+    assert np.array_equal(o.final_state, s.final_state)
+    assert np.array_equal(o.metrics["iae"], s.metrics["iae"])
+print("same")
+"""
+
+
+def test_simulate_batch_from_two_threads_at_once_gives_the_sequential_results(tmp_path):
+    """Under numba's workqueue layer (the default where neither TBB nor OpenMP is installed) two
+    concurrent parallel launches abort the process; simulate_batch serialises them with a lock.
+    Run in a child process forced onto that layer, so that a regression fails this test, not pytest."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_THREADING_LAYER": "workqueue", "NUMBA_NUM_THREADS": "2"}
+    p = subprocess.run([sys.executable, "-c", _THREADS], env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0 and p.stdout.strip() == "same", (p.returncode, p.stdout, p.stderr[-2000:])

@@ -98,3 +98,81 @@ def test_control_period_and_decimation():
     assert np.all(held.tau[1:5] == held.tau[0]) and not np.allclose(held.tau[5], held.tau[0])
     with pytest.raises(qv.ConfigError, match="control_period"):
         sc.simulate(dt=0.01, t_final=2.0, control_period=0.015)
+
+
+# --------------------------------------------------------------------------- the pitch singularity: one rule
+PITCH_MARGIN = qv.kinematics.PITCH_SINGULARITY_MARGIN  # |cos theta| below which every path stops
+SC3 = qv.load_scenario("case3")
+PITCH_UP = qv.constant([0, 0, 0, 0, 0.5, 0])  # q_d = 0.5 rad/s: the vehicle pitches up through 90 deg
+
+
+def _eta0(theta_deg):
+    return [0, 0, 0, 0, np.radians(theta_deg), 0]
+
+
+def test_one_constant_for_the_pitch_singularity():
+    """theta within 0.57 deg of +-90 deg (|tan theta| > 100); Tzyx, the kernel and the checks share it."""
+    from quasivel import _kernel
+    from quasivel.simulate import plant_arrays
+
+    assert PITCH_MARGIN == pytest.approx(1e-2)
+    p = plant_arrays(SC3.plant)
+    for theta, singular in ((89.71, True), (-89.71, True), (89.0, False)):
+        x = np.zeros(18)
+        x[4] = np.radians(theta)
+        status = _kernel.derivatives(x, np.zeros(6), np.zeros(6), p, np.empty(18))
+        assert status == (_kernel.SINGULAR if singular else _kernel.OK), theta
+        if singular:
+            with pytest.raises(ValueError, match="singular"):
+                qv.kinematics.Tzyx(0.0, x[4])
+        else:
+            qv.kinematics.Tzyx(0.0, x[4])
+
+
+@pytest.mark.parametrize("theta0", [89.71, -89.71, 90.0])
+def test_an_initial_pitch_inside_the_margin_is_refused_by_every_path(theta0):
+    """Before issue 7 simulate accepted 89.71 deg (|cos| = 5e-3) and the kernel stopped one step later."""
+    assert abs(np.cos(np.radians(theta0))) < 1e-2  # inside the margin
+    kw = dict(dt=0.01, t_final=0.1, eta0=_eta0(theta0))
+    for run in (lambda: qv.simulate(SC3.plant, SC3.controller, PITCH_UP, **kw),
+                lambda: qv.simulate_batch(plants=[SC3.plant], controllers=[SC3.controller], reference=PITCH_UP, **kw),
+                lambda: qv.simulate_ivp(SC3.plant, SC3.controller, PITCH_UP, **kw)):
+        with pytest.raises(qv.ConfigError, match=r"key 'eta0'.*singularity") as info:
+            run()
+        assert "\n" not in str(info.value)
+
+
+def test_an_initial_pitch_just_outside_the_margin_runs_on_every_path():
+    kw = dict(dt=0.01, t_final=0.1, eta0=_eta0(89.0))
+    hold = qv.constant([0, 0, 0, 0, 0, 0])
+    assert qv.simulate(SC3.plant, SC3.controller, hold, **kw).t[-1] == pytest.approx(0.1)
+    assert qv.simulate_batch(plants=[SC3.plant], controllers=[SC3.controller], reference=hold, **kw).status[0] == "ok"
+    assert qv.simulate_ivp(SC3.plant, SC3.controller, hold, **kw).t[-1] == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("zoh", [True, False])
+def test_pitching_through_90_degrees_stops_the_kernel_the_batch_and_solve_ivp_alike(zoh):
+    """The same rule in the three paths: a stop within one step of each other, at the margin, same error."""
+    dt = 0.01
+    kw = dict(dt=dt, t_final=2.0, eta0=_eta0(80.0))
+    with pytest.raises(qv.SimulationError) as k_info:
+        qv.simulate(SC3.plant, SC3.controller, PITCH_UP, **kw)
+    with pytest.raises(qv.SimulationError) as i_info:
+        qv.simulate_ivp(SC3.plant, SC3.controller, PITCH_UP, zoh=zoh, **kw)
+    b = qv.simulate_batch(plants=[SC3.plant], controllers=[SC3.controller], reference=PITCH_UP, **kw)
+    k, i = k_info.value, i_info.value
+    for exc in (k, i):
+        assert exc.quantity == "eta[4] (theta)" and "singularity" in str(exc) and "\n" not in str(exc)
+        assert str(exc).startswith(f"simulation stopped at t = {exc.time:.6g} s: pitch theta")
+        theta = exc.partial.eta[:, 4]
+        # every kept sample is outside the margin, the last one within a step's pitch change of it
+        assert np.all(np.abs(np.cos(theta)) >= PITCH_MARGIN)
+        assert np.cos(theta[-1]) < PITCH_MARGIN + 0.6 * dt * 1.5
+        assert exc.partial.t[-1] <= exc.time < exc.partial.t[-1] + 1.5 * dt
+    assert 0.2 < k.time < 2.0
+    assert b.status[0] == "singular" and b.stopped_at[0] == k.time and b.quantity[0] == k.quantity
+    if zoh:
+        assert abs(i.time - k.time) <= dt + 1e-12
+        np.testing.assert_allclose(i.partial.eta[:, 4], k.partial.eta[: len(i.partial.t), 4], atol=1e-6)
+    else:  # continuous control: the same crossing, up to the hold's effect
+        assert abs(i.time - k.time) <= 3 * dt

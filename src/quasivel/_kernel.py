@@ -15,6 +15,14 @@ Data layout (n = 3 or 6 degrees of freedom; every block row-major):
   for (38)), and for the baselines their kind and extra gains (see :func:`law_n`);
 * controller state ``cs = [gate (n), e_prev (n), started]``: the integrator gate
   (1, or 0 while a PID's anti-windup holds z) and a PID's memory;
+* stopping rule ``lim = [bound on |x| (3n), bound on |tau_cmd| (n), cos_min]``
+  (:func:`bounds_size`): a run stops with :data:`BOUND` (or :data:`NONFINITE`) when a
+  state component or the commanded force leaves its bound, and with :data:`SINGULAR`
+  when ``|cos(theta)| < cos_min`` (the pitch singularity of J(eta)) at a step's end or
+  at any RK4 stage; ``info = [quantity, value]`` then says which component stopped it
+  (index into ``x``, or ``3n + i`` for ``tau_cmd[i]``) and its value. The bounds are
+  derived from the scenario in :class:`quasivel.simulate.DivergenceBounds`, ``cos_min`` is
+  :data:`quasivel.kinematics.PITCH_SINGULARITY_MARGIN`;
 * reference ``nu_d(t) = offset + sum_k A_k sin(omega_k t + phi_k) e_{axis_k} + pwl(t)``
   as four arrays (``RefArrays``), tabulated per block of steps at ``t_i`` and
   ``t_i + dt/2`` (rows ``[nu_d, nu_d_dot]``) so that a batch of runs shares it.
@@ -32,15 +40,13 @@ from collections import namedtuple
 import numba as nb
 import numpy as np
 
+from .kinematics import PITCH_SINGULARITY_MARGIN
+
 RefArrays = namedtuple("RefArrays", "offset terms times values")
 
-#: Kernel status codes.
-OK, NONFINITE, SINGULAR = 0, 1, 2
-
-#: |cos(theta)| below which J(eta) is not evaluated (division by cos(theta)).
-_COS_MIN = 1e-6
-#: |cos(theta)| below which a run is stopped (theta within ~0.57 deg of +-90 deg, tan(theta) > 100).
-_COS_STOP = 1e-2
+#: Kernel status codes: finished; a non-finite state or force; pitch at the singularity;
+#: a state or force beyond its divergence bound (finite but meaningless).
+OK, NONFINITE, SINGULAR, BOUND = 0, 1, 2, 3
 
 #: Steps per block of the tabulated reference.
 BLOCK = 1024
@@ -60,6 +66,11 @@ def plant_size(n: int) -> int:
 
 def law_size(n: int) -> int:
     return 4 * n * n + 8 + 6 * n + 1
+
+
+def bounds_size(n: int) -> int:
+    """Length of the stopping rule ``lim = [|x| bound (3n), |tau_cmd| bound (n), cos_min]``."""
+    return 4 * n + 1
 
 
 #: Law kinds: the family (28) (GVC (13), Slotine-Li (38)), PID, computed torque, integral sliding mode.
@@ -167,11 +178,11 @@ def add_restoring(p, ph, sphi, cphi, sth, cth, out):
 
 
 @inline
-def derivatives_n(x, tau, T, row, p, dx, do, a, rhs, cs, n):
+def derivatives_n(x, tau, T, row, p, dx, do, a, rhs, cs, cos_min, n):
     """Closed-loop right-hand side, tau held: ``dx[do:do+3n] = [J(eta) nu, nu_dot (1), nu_d - nu (14)]``.
 
     nu_d is ``T[row, :n]``; ``z_dot`` is gated by ``cs[:n]`` (1 but during a PID's anti-windup).
-    Returns SINGULAR where cos(theta) ~ 0 (dx is then not written), else OK.
+    Returns SINGULAR where ``|cos(theta)| < cos_min`` (dx is then not written), else OK.
     """
     nn = n * n
     status = OK
@@ -181,7 +192,7 @@ def derivatives_n(x, tau, T, row, p, dx, do, a, rhs, cs, n):
         sphi, cphi = math.sin(x[3]), math.cos(x[3])
         sth, cth = math.sin(x[4]), math.cos(x[4])
         spsi, cpsi = math.sin(x[5]), math.cos(x[5])
-        if abs(cth) < _COS_MIN:
+        if abs(cth) < cos_min:
             status = SINGULAR
         else:
             add_restoring(p, 4 * nn, sphi, cphi, sth, cth, rhs)
@@ -337,18 +348,37 @@ def finish_metrics(mt, t_end, dt, n_steps, n):
 
 # ----------------------------------------------------------------------------- integrator
 @inline
+def out_of_bounds(v, lim, lo, info, q0, count):
+    """First ``j < count`` with ``not |v[j]| <= lim[lo + j]`` (NaN included): sets ``info = [q0 + j, v[j]]``.
+
+    Returns NONFINITE or BOUND for that component, OK if there is none.
+    """
+    status = OK
+    for j in range(count):
+        if status == OK and not abs(v[j]) <= lim[lo + j]:
+            status = BOUND if math.isfinite(v[j]) else NONFINITE
+            info[0] = q0 + j
+            info[1] = v[j]
+    return status
+
+
+@inline
 def advance(x, i0, i1, n_steps, t0, dt, hold, log_every, p, c, T, tau_cmd, tau, Lbox, cs,
             K, xs, a, rhs, w,
-            log, log_t, k, mt, use_metrics, n):
+            log, log_t, k, mt, use_metrics, lim, info, n):
     """Advance one run over steps [i0, i1) with the reference table T of this block.
 
     Samples (log row and/or metrics) are taken at every step start and, when
-    ``i1 == n_steps``, after the last step. Returns ``(status, step, k)``:
-    ``step`` is the number of steps done when the run stopped.
+    ``i1 == n_steps``, after the last step. The run stops by the rule ``lim``
+    (module docstring): a ``tau_cmd`` beyond its bound before the sample of its
+    step is taken, a state beyond its bound or at the pitch singularity after the
+    step. Returns ``(status, step, k)``: ``step`` is the number of steps done
+    when the run stopped; ``info`` names the component that stopped it.
     """
     m = 3 * n
     h2 = 0.5 * dt
     t_end = t0 + n_steps * dt
+    cos_min = lim[4 * n]
     status = OK
     step = i1
     for i in range(i0, i1 + 1):
@@ -358,6 +388,11 @@ def advance(x, i0, i1, n_steps, t0, dt, hold, log_every, p, c, T, tau_cmd, tau, 
         t = t0 + i * dt
         if i % hold == 0:
             Lbox[0] = law_n(x, T, row, c, tau_cmd, tau, w, a, cs, hold * dt, n)
+            st = out_of_bounds(tau_cmd, lim, m, info, m, n)
+            if st != OK:
+                status = st
+                step = i
+                break
         if log_every > 0 and (i % log_every == 0 or i == n_steps):
             log_t[k] = t
             for j in range(m):
@@ -383,28 +418,32 @@ def advance(x, i0, i1, n_steps, t0, dt, hold, log_every, p, c, T, tau_cmd, tau, 
                 hs = dt if s == 3 else h2
                 for j in range(m):
                     xs[j] = x[j] + hs * K[(s - 1) * m + j]
-            st |= derivatives_n(xs, tau, T, row + (s + 1) // 2, p, K, s * m, a, rhs, cs, n)
+            st |= derivatives_n(xs, tau, T, row + (s + 1) // 2, p, K, s * m, a, rhs, cs, cos_min, n)
         if st != OK:
             status = st
             step = i
+            info[0] = 4.0
+            info[1] = x[4]
             break
-        finite = True
+        inside = True
         for j in range(m):
             x[j] += dt / 6.0 * (K[j] + 2.0 * K[m + j] + 2.0 * K[2 * m + j] + K[3 * m + j])
-            finite &= math.isfinite(x[j])
-        if not finite:
-            status = NONFINITE
+            inside &= abs(x[j]) <= lim[j]
+        if not inside:
+            status = out_of_bounds(x, lim, 0, info, 0, m)
             step = i + 1
             break
-        if n == 6 and abs(math.cos(x[4])) < _COS_STOP:
+        if n == 6 and abs(math.cos(x[4])) < cos_min:
             status = SINGULAR
             step = i + 1
+            info[0] = 4.0
+            info[1] = x[4]
             break
     return status, step, k
 
 
 @inline
-def _run_n(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_metrics, n):
+def _run_n(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_metrics, lim, info, n):
     m = 3 * n
     K, xs = np.empty(4 * m), np.empty(m)
     a, rhs, w = np.empty(n), np.empty(n), np.empty(3 * n)
@@ -419,7 +458,7 @@ def _run_n(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_m
         i1 = min(i0 + BLOCK, n_steps)
         fill_table(t0, dt, i0, i1, ref, T, n)
         status, step, k = advance(x, i0, i1, n_steps, t0, dt, hold, log_every, p, c, T, tau_cmd, tau, Lbox, cs,
-                                  K, xs, a, rhs, w, log, log_t, k, mt, use_metrics, n)
+                                  K, xs, a, rhs, w, log, log_t, k, mt, use_metrics, lim, info, n)
         if status != OK or i1 == n_steps:
             break
     if use_metrics and status == OK:
@@ -428,22 +467,24 @@ def _run_n(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_m
 
 
 @jit
-def run6(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_metrics):
+def run6(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_metrics, lim, info):
     """Integrate a 6-DOF closed loop from ``x`` (updated in place) for ``n_steps`` RK4 steps.
 
     The law is evaluated every ``hold`` steps and held in between (zero-order
     hold). Rows ``[x, nu_d, tau_cmd, tau, L]`` are written to ``log`` every
     ``log_every`` steps and after the last step (``log_every = 0``: no log);
-    ``use_metrics`` accumulates :data:`AXIS_METRICS` into ``mt``. Returns
-    ``(status, steps_done, rows_written)``; on failure ``x`` is the offending state.
+    ``use_metrics`` accumulates :data:`AXIS_METRICS` into ``mt``. The run stops
+    early by the rule ``lim`` (:func:`bounds_size` entries), writing ``info``
+    (2 entries). Returns ``(status, steps_done, rows_written)``; on failure ``x``
+    is the offending state.
     """
-    return _run_n(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_metrics, 6)
+    return _run_n(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_metrics, lim, info, 6)
 
 
 @jit
-def run3(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_metrics):
+def run3(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_metrics, lim, info):
     """:func:`run6` for 3-DOF vehicles."""
-    return _run_n(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_metrics, 3)
+    return _run_n(x, t0, dt, n_steps, hold, log_every, p, c, ref, log_t, log, mt, use_metrics, lim, info, 3)
 
 
 def n_log_samples(n_steps: int, log_every: int) -> int:
@@ -476,21 +517,21 @@ def law(x, nu_d, nu_d_dot, c, tau_cmd, tau, cs, h):
 
 
 @jit
-def derivatives(x, tau, nu_d, p, dx):
-    """The closed-loop right-hand side for a given nu_d (any n); returns the status."""
+def derivatives(x, tau, nu_d, p, dx, cos_min=PITCH_SINGULARITY_MARGIN):
+    """The closed-loop right-hand side for a given nu_d (any n); returns the status (SINGULAR inside ``cos_min``)."""
     n = tau.shape[0]
     T = np.empty((1, 2 * n))
     for i in range(n):
         T[0, i] = nu_d[i]
     a, rhs, cs = np.empty(n), np.empty(n), np.ones(n)
     if n == 6:
-        return derivatives_n(x, tau, T, 0, p, dx, 0, a, rhs, cs, 6)
-    return derivatives_n(x, tau, T, 0, p, dx, 0, a, rhs, cs, 3)
+        return derivatives_n(x, tau, T, 0, p, dx, 0, a, rhs, cs, cos_min, 6)
+    return derivatives_n(x, tau, T, 0, p, dx, 0, a, rhs, cs, cos_min, 3)
 
 
 # ----------------------------------------------------------------------------- batches
 @inline
-def _batch_n(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk, n):
+def _batch_n(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk, LIM, INFO, n):
     B = X.shape[0]
     n_chunks = (B + chunk - 1) // chunk
     m = 3 * n
@@ -514,7 +555,7 @@ def _batch_n(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk, n):
                     continue
                 st, step, _ = advance(X[b], i0, i1, n_steps, t0, dt, hold, 0, P[b], C[b], T,
                                       TC[b - b0], TA[b - b0], LB[b - b0], CS[b - b0], K, xs, a, rhs, w,
-                                      log, log_t, 0, MT[b], True, n)
+                                      log, log_t, 0, MT[b], True, LIM[b], INFO[b], n)
                 status[b] = st
                 steps[b] = step
                 if st == OK and i1 == n_steps:
@@ -527,19 +568,21 @@ _pjit = nb.njit(cache=True, parallel=True, **_FLAGS)
 
 
 @_pjit
-def batch6(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk):
-    """Run B independent 6-DOF closed loops (rows of X, P, C, MT) in parallel chunks.
+def batch6(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk, LIM, INFO):
+    """Run B independent 6-DOF closed loops (rows of X, P, C, MT, LIM, INFO) in parallel chunks.
 
     Each run is the same computation as :func:`run6` with metrics on and no log;
     the runs of a chunk advance block by block and share the reference table.
+    Not safe to call from two threads at once under numba's workqueue threading
+    layer: :func:`quasivel.batch.simulate_batch` serialises its calls.
     """
-    _batch_n(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk, 6)
+    _batch_n(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk, LIM, INFO, 6)
 
 
 @_pjit
-def batch3(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk):
+def batch3(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk, LIM, INFO):
     """:func:`batch6` for 3-DOF vehicles."""
-    _batch_n(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk, 3)
+    _batch_n(X, t0, dt, n_steps, hold, P, C, ref, MT, status, steps, chunk, LIM, INFO, 3)
 
 
 # ----------------------------------------------------------------------------- real-time law

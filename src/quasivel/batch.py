@@ -3,11 +3,13 @@
 :func:`simulate_batch` runs B independent closed loops of one scenario (same
 reference, horizon and step) in the compiled kernel, in parallel over the
 machine's cores, and returns per-run tracking metrics, not trajectories. Each
-run is the same computation as :func:`quasivel.simulate_closed_loop`.
+run is the same computation as :func:`quasivel.simulate_closed_loop`, stopped
+by the same rule (divergence bounds, pitch singularity).
 """
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -16,13 +18,18 @@ import numpy as np
 from . import _kernel
 from .controllers.base import LawController
 from .errors import ConfigError
-from .simulate import _initial_state, _steps, plant_arrays
+from .simulate import DivergenceBounds, _initial_state, _steps, plant_arrays, quantity_name
 from .vehicle import Vehicle
 
 __all__ = ["BatchResult", "simulate_batch", "STATUS"]
 
-#: Status names of the kernel codes.
-STATUS = {_kernel.OK: "ok", _kernel.NONFINITE: "diverged", _kernel.SINGULAR: "singular"}
+#: Status names of the kernel codes: a non-finite state and one beyond its divergence bound are both "diverged".
+STATUS = {_kernel.OK: "ok", _kernel.NONFINITE: "diverged", _kernel.BOUND: "diverged", _kernel.SINGULAR: "singular"}
+
+#: Serialises the parallel kernel: numba's workqueue threading layer (the one used where
+#: neither TBB nor OpenMP is available) aborts the process when two threads launch
+#: parallel work at once, so simulate_batch calls from several threads run one after another.
+_KERNEL_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,9 +39,14 @@ class BatchResult:
     Attributes
     ----------
     status : ndarray of str, shape (B,)
-        ``"ok"``, ``"diverged"`` (non-finite state) or ``"singular"`` (pitch at +-90 deg).
+        ``"ok"``, ``"diverged"`` (a state or commanded force non-finite or beyond its
+        :class:`~quasivel.simulate.DivergenceBounds`) or ``"singular"`` (pitch at the singularity).
     steps : ndarray of int, shape (B,)
         RK4 steps completed.
+    stopped_at : ndarray, shape (B,)
+        Time (s) at which a run stopped (``steps * dt``; the horizon for finished runs).
+    quantity : ndarray of str, shape (B,)
+        What stopped the run, e.g. ``"nu[2] (w)"`` or ``"tau_cmd[0] (X)"``; ``""`` for finished runs.
     final_state : ndarray, shape (B, 3n)
         ``[eta, nu, z]`` at the end (or where the run stopped).
     metrics : dict of ndarray
@@ -50,6 +62,8 @@ class BatchResult:
     final_state: np.ndarray
     metrics: dict
     metadata: dict = field(default_factory=dict)
+    stopped_at: np.ndarray | None = None
+    quantity: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.status)
@@ -63,6 +77,8 @@ class BatchResult:
             Index of the run, 0 <= i < B.
         """
         out = {"status": str(self.status[i]), "steps": int(self.steps[i])}
+        if self.stopped_at is not None:
+            out["stopped_at"], out["quantity"] = float(self.stopped_at[i]), str(self.quantity[i])
         for k, v in self.metrics.items():
             out[k] = v[i].tolist() if v.ndim == 2 else float(v[i])
         return out
@@ -93,6 +109,11 @@ def simulate_batch(
 ) -> BatchResult:
     """Simulate B closed loops in parallel and return their metrics.
 
+    Thread-safe: calls from several threads are serialised by a module-level lock
+    (each call uses all of numba's threads anyway; numba's workqueue threading layer
+    would abort on concurrent parallel launches). No trajectory is logged, so memory
+    grows with B, not with the number of steps.
+
     Parameters
     ----------
     scenario : Scenario, str or Path, optional
@@ -107,6 +128,13 @@ def simulate_batch(
         Override the scenario.
     chunk : int
         Runs per parallel work item; the runs of a chunk share the tabulated reference.
+
+    Raises
+    ------
+    ConfigError
+        For an empty ``plants`` or ``controllers``, mismatched lengths or DOF, a bad step or
+        horizon (more than :data:`~quasivel.simulate.MAX_STEPS` steps included), an initial pitch
+        at the singularity. A run that diverges is not an error: its ``status`` says so.
     """
     from .scenarios import Scenario, load_scenario
 
@@ -119,6 +147,9 @@ def simulate_batch(
             opts[k] = v
     if plants is None and controllers is None:
         raise ConfigError("simulate_batch needs plants or controllers (one per run)")
+    for key, seq in (("plants", plants), ("controllers", controllers)):
+        if seq is not None and len(seq) == 0:
+            raise ConfigError(f"need at least one {key[:-1]}, got an empty sequence", key=key)
     if plants is None:
         plants = [scenario.plant] * len(controllers)
     if controllers is None:
@@ -140,18 +171,25 @@ def simulate_batch(
     X = np.tile(x0, (B, 1))
     P = np.stack([plant_arrays(p) for p in plants])
     C = np.stack([c.kernel_arrays() for c in controllers])
+    LIM = np.stack([DivergenceBounds.for_loop(p, c, reference, x0, opts["t_final"]).kernel_arrays()
+                    for p, c in zip(plants, controllers)])
+    INFO = np.zeros((B, 2))
     MT = np.zeros((B, _kernel.metrics_size(n)))
     status = np.zeros(B, dtype=np.int64)
     steps = np.zeros(B, dtype=np.int64)
     kernel = _kernel.batch6 if n == 6 else _kernel.batch3
-    kernel(X, 0.0, float(opts["dt"]), n_steps, hold, P, C, reference.kernel_arrays(), MT, status, steps,
-           max(1, int(chunk)))
-    MT[status != _kernel.OK] = np.nan
+    with _KERNEL_LOCK:
+        kernel(X, 0.0, float(opts["dt"]), n_steps, hold, P, C, reference.kernel_arrays(), MT, status, steps,
+               max(1, int(chunk)), LIM, INFO)
+    stopped = status != _kernel.OK
+    MT[stopped] = np.nan
     return BatchResult(
         status=np.array([STATUS[int(s)] for s in status]),
         steps=steps,
         final_state=X,
         metrics=_unpack_metrics(MT, n),
+        stopped_at=steps * float(opts["dt"]),
+        quantity=np.array([quantity_name(n, int(q)) if s else "" for q, s in zip(INFO[:, 0], stopped)]),
         metadata={"n_runs": B, "dt": opts["dt"], "t_final": opts["t_final"], "control_period": hold * opts["dt"],
                   "scenario": getattr(scenario, "name", None)},
     )

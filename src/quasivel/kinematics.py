@@ -14,8 +14,10 @@ import numpy as np
 
 __all__ = ["Smtrx", "Rzyx", "Tzyx", "Rz", "J", "PITCH_SINGULARITY_MARGIN"]
 
-#: |cos(theta)| below which Tzyx is treated as singular (theta within ~1e-6 rad of +-pi/2).
-PITCH_SINGULARITY_MARGIN = 1e-6
+#: |cos(theta)| below which J(eta) is treated as singular (theta within ~0.57 deg of +-90 deg,
+#: |tan(theta)| > 100): Tzyx refuses it, an initial state there is refused, and every
+#: simulation path (kernel, batch, solve_ivp) stops with the singularity error there.
+PITCH_SINGULARITY_MARGIN = 1e-2
 
 
 def Smtrx(a) -> np.ndarray:

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +27,18 @@ from .kinematics import PITCH_SINGULARITY_MARGIN, J
 from .references import VelocityReference
 from .vehicle import DOF_LABELS, Vehicle
 
-__all__ = ["Result", "simulate", "simulate_closed_loop", "simulate_ivp", "plant_arrays"]
+__all__ = ["Result", "simulate", "simulate_closed_loop", "simulate_ivp", "plant_arrays", "DivergenceBounds",
+           "DIVERGENCE_FACTOR", "MAX_STEPS", "MAX_LOG_BYTES", "MAX_LOG_BYTES_ENV", "log_byte_limit", "log_bytes", "quantity_name"]
+
+#: A run has diverged when a speed, an integral z or a commanded force exceeds this many
+#: times the scale the scenario sets for it (:class:`DivergenceBounds`).
+DIVERGENCE_FACTOR = 1e6
+#: Most RK4 steps one run may take (about 1.5 h of computing at 2 million steps/s).
+MAX_STEPS = 10**10
+#: Default limit on the memory of a run's log (bytes), 2 GiB; see :func:`log_byte_limit`.
+MAX_LOG_BYTES = 2 * 2**30
+#: Environment variable that overrides :data:`MAX_LOG_BYTES`.
+MAX_LOG_BYTES_ENV = "QUASIVEL_MAX_LOG_BYTES"
 
 _ETA_LABELS = {6: ("x", "y", "z", "phi", "theta", "psi"), 3: ("x", "y", "psi")}
 _TAU_LABELS = {6: ("X", "Y", "Z", "K", "M", "N"), 3: ("X", "Y", "N")}
@@ -149,6 +162,10 @@ def _steps(t_final: float, dt: float, control_period: float | None, log_every: i
     for key, v in (("dt", dt), ("t_final", t_final)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ConfigError(f"must be a finite number > 0 s, got {v!r}", key=key)
+    if not t_final / dt <= MAX_STEPS + 0.5:
+        raise ConfigError(f"t_final = {t_final:g} s at dt = {dt:g} s is {t_final / dt:.3g} RK4 steps, more than "
+                          f"the limit of {MAX_STEPS:.0e} per run (hours of computing): use a larger dt or a "
+                          "shorter t_final")
     n_steps = round(t_final / dt)
     if abs(n_steps * dt - t_final) > 1e-9 * max(1.0, t_final):
         raise ConfigError(f"t_final = {t_final:g} s is not a whole number of steps dt = {dt:g} s", key="t_final")
@@ -172,9 +189,79 @@ def _initial_state(n: int, eta0, nu0, z0) -> np.ndarray:
         if a.shape != (n,) or not np.all(np.isfinite(a)):
             raise ConfigError(f"must be {n} finite numbers, got {v!r}", key=key)
         x[k * n : (k + 1) * n] = a
-    if n == 6 and abs(math.cos(x[4])) < PITCH_SINGULARITY_MARGIN:
-        raise ConfigError("initial pitch is at the Euler-angle singularity theta = +-90 deg", key="eta0")
+    if n == 6 and _pitch_singular(x[4]):
+        raise ConfigError(f"initial pitch theta = {math.degrees(x[4]):.6g} deg is at the Euler-angle singularity "
+                          f"(|cos theta| < {PITCH_SINGULARITY_MARGIN:g}, within "
+                          f"{90 - math.degrees(math.acos(PITCH_SINGULARITY_MARGIN)):.2g} deg of +-90 deg)",
+                          key="eta0")
     return x
+
+
+def _pitch_singular(theta: float) -> bool:
+    """The one rule for the pitch singularity of J(eta): ``|cos(theta)| < PITCH_SINGULARITY_MARGIN``."""
+    return abs(math.cos(theta)) < PITCH_SINGULARITY_MARGIN
+
+
+def _format_bytes(b: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if b < 1024 or unit == "PiB":
+            return f"{b:.3g} {unit}"
+        b /= 1024
+
+
+def log_byte_limit(value: float | None = None) -> int:
+    """The memory limit (bytes) on a run's log: ``value``, else ``$QUASIVEL_MAX_LOG_BYTES``, else 2 GiB.
+
+    Parameters
+    ----------
+    value : float, optional
+        An explicit limit in bytes (> 0).
+
+    Raises
+    ------
+    ConfigError
+        If the value or the environment variable is not a number > 0.
+    """
+    source, key, raw = None, "max_log_bytes", value
+    if value is None:
+        raw = os.environ.get(MAX_LOG_BYTES_ENV)
+        if raw is None or not raw.strip():
+            return MAX_LOG_BYTES
+        source, key = f"environment variable {MAX_LOG_BYTES_ENV}", None
+    try:
+        limit = float(raw)
+    except (TypeError, ValueError):
+        limit = math.nan
+    if isinstance(raw, bool) or not (math.isfinite(limit) and limit > 0):
+        raise ConfigError(f"must be a number of bytes > 0, got {raw!r}", source=source, key=key)
+    return int(limit)
+
+
+def log_bytes(n_steps: int, log_every: int, dof: int) -> int:
+    """Memory (bytes) of the log of a run of ``n_steps`` steps logged every ``log_every`` steps.
+
+    Parameters
+    ----------
+    n_steps : int
+        RK4 steps of the run.
+    log_every : int
+        Steps between logged samples (the final state is always logged).
+    dof : int
+        Degrees of freedom n; a sample holds t and ``[eta, nu, z, nu_d, tau_cmd, tau, L]`` (6n + 2 doubles).
+    """
+    return _kernel.n_log_samples(n_steps, log_every) * 8 * (6 * dof + 2)
+
+
+def _check_log_size(t_final: float, dt: float, n_steps: int, log_every: int, n: int, limit: int):
+    need = log_bytes(n_steps, log_every, n)
+    if need <= limit:
+        return
+    rows = limit // (8 * (6 * n + 2))
+    k = max(1, -(-n_steps // (rows - 1))) if rows >= 2 else n_steps
+    raise ConfigError(
+        f"the log of t_final = {t_final:g} s at dt = {dt:g} s every {log_every} step(s) would take "
+        f"{_format_bytes(need)}, more than the limit {_format_bytes(limit)} (max_log_bytes, ${MAX_LOG_BYTES_ENV}): "
+        f"log every {k} steps or more (log_every, --log-every {k})")
 
 
 def plant_arrays(plant: Vehicle) -> np.ndarray:
@@ -196,13 +283,140 @@ def kernel_for(n: int):
     return _kernel.run6 if n == 6 else _kernel.run3
 
 
-def _state_name(n: int, j: int) -> str:
-    block, i = divmod(j, n)
+@dataclass(frozen=True, eq=False)
+class DivergenceBounds:
+    """When a run counts as diverged: a speed, integral or commanded force beyond these bounds.
+
+    The scale of each axis i comes from the scenario: ``S_i = max(1, sup_t |nu_d_i(t)| + |nu0_i|)``
+    (m/s or rad/s; the supremum is the bound ``|offset| + sum |A| + max |pwl|`` of the
+    reference), and the force that moves the plant at that scale,
+    ``F_i = sum_j |M_ij| (S_j / 1 s + sup |nu_d_dot_j|) + (|D_lin_ij| + |D_quad_ij| S_j) S_j + W + B``
+    (N or N m). With f = :data:`DIVERGENCE_FACTOR` = 1e6 the bounds are ``|nu_i| <= f S_i``,
+    ``|z_i| <= |z0_i| + f S_i max(t_final, 1 s)`` and ``|tau_cmd_i| <= f max(F_i, tau_max_i)``;
+    eta is only required to be finite (its rate J(eta) nu is bounded through nu, and
+    angles may wind). No physical run comes near them; a numerically unstable one (a
+    step too large for the gains) crosses them long before it overflows.
+
+    Attributes
+    ----------
+    nu, z, tau_cmd : ndarray, shape (n,)
+        Bounds on ``|nu_i|`` (m/s, rad/s), ``|z_i|`` (m, rad) and ``|tau_cmd_i|`` (N, N m).
+    """
+
+    nu: np.ndarray
+    z: np.ndarray
+    tau_cmd: np.ndarray
+
+    @classmethod
+    def for_loop(cls, plant: Vehicle, controller: LawController, reference: VelocityReference, x0,
+                 t_final: float) -> "DivergenceBounds":
+        """The bounds of one closed loop.
+
+        Parameters
+        ----------
+        plant, controller, reference
+            As in :func:`simulate_closed_loop`.
+        x0 : array_like, shape (3n,)
+            Initial state ``[eta0, nu0, z0]``.
+        t_final : float
+            Horizon (s).
+        """
+        n = plant.dof
+        x0 = np.asarray(x0, dtype=float)
+        ref = reference.kernel_arrays()
+        axes = ref.terms[:, 0].astype(int)
+        v_ref, a_ref = np.abs(ref.offset).astype(float), np.zeros(n)
+        np.add.at(v_ref, axes, np.abs(ref.terms[:, 1]))
+        np.add.at(a_ref, axes, np.abs(ref.terms[:, 1] * ref.terms[:, 2]))
+        if ref.times.size:
+            v_ref += np.max(np.abs(ref.values), axis=0)
+        if ref.times.size > 1:
+            a_ref += np.max(np.abs(np.diff(ref.values, axis=0) / np.diff(ref.times)[:, None]), axis=0)
+        S = np.maximum(1.0, v_ref + np.abs(x0[n : 2 * n]))
+        F = (np.abs(plant.M) @ (S + a_ref) + (np.abs(plant.linear_damping) + np.abs(plant.quadratic_damping) * S) @ S
+             + abs(plant.weight) + abs(plant.buoyancy))
+        tau_max = np.zeros(n) if controller.tau_max is None else np.asarray(controller.tau_max, dtype=float)
+        f = DIVERGENCE_FACTOR
+        return cls(nu=f * S, z=np.abs(x0[2 * n :]) + f * S * max(float(t_final), 1.0), tau_cmd=f * np.maximum(F, tau_max))
+
+    def kernel_arrays(self) -> np.ndarray:
+        """The stopping rule ``lim`` of :mod:`quasivel._kernel` (bounds, then the pitch margin)."""
+        n = self.nu.size
+        return np.concatenate([np.full(n, sys.float_info.max), self.nu, self.z, self.tau_cmd,
+                               [PITCH_SINGULARITY_MARGIN]])
+
+    def bound(self, q: int) -> float:
+        """The bound on quantity q (kernel numbering: index into ``[eta, nu, z]``, then ``3n + i`` for tau_cmd).
+
+        Parameters
+        ----------
+        q : int
+            The quantity, 0 <= q < 4n.
+        """
+        return float(self.kernel_arrays()[q])
+
+
+def quantity_name(n: int, q: int) -> str:
+    """Name of a state component or commanded force, e.g. ``"nu[2] (w)"`` or ``"tau_cmd[0] (X)"``.
+
+    Parameters
+    ----------
+    n : int
+        Degrees of freedom.
+    q : int
+        Index into ``[eta, nu, z]`` (0 to 3n - 1), or ``3n + i`` for ``tau_cmd[i]``: the
+        numbering of the kernel's ``info`` (:mod:`quasivel._kernel`).
+    """
+    block, i = divmod(int(q), n)
     if block == 0:
         return f"eta[{i}] ({_ETA_LABELS[n][i]})"
     if block == 1:
         return f"nu[{i}] ({DOF_LABELS[n][i]})"
-    return f"z[{i}] (integral of {DOF_LABELS[n][i]} error)"
+    if block == 2:
+        return f"z[{i}] (integral of {DOF_LABELS[n][i]} error)"
+    return f"tau_cmd[{i}] ({_TAU_LABELS[n][i]})"
+
+
+def _unit(n: int, q: int) -> str:
+    block, i = divmod(int(q), n)
+    linear = i < (3 if n == 6 else 2)
+    return {0: ("m", "rad"), 1: ("m/s", "rad/s"), 2: ("m", "rad"), 3: ("N", "N m")}[block][0 if linear else 1]
+
+
+def _stop_message(status: int, n: int, info, time: float, bounds: DivergenceBounds | None = None,
+                 last: float | None = None) -> str:
+    """The one-line reason a run stopped.
+
+    Parameters
+    ----------
+    status : int
+        The kernel's status code (not OK).
+    n : int
+        Degrees of freedom.
+    info : sequence of 2 floats
+        The kernel's ``[quantity, value]``.
+    time : float
+        Time of the stop (s).
+    bounds : DivergenceBounds, optional
+        The run's bounds, quoted for a run beyond them.
+    last : float, optional
+        Time of the last logged sample (s).
+    """
+    q, value = int(info[0]), float(info[1])
+    name, unit = quantity_name(n, q), _unit(n, q)
+    at = f"at t = {time:.6g} s: "
+    logged = f"last logged sample t = {last:.6g} s" if last is not None else ""
+    if status == _kernel.SINGULAR:
+        margin = 90.0 - math.degrees(math.acos(PITCH_SINGULARITY_MARGIN))
+        return (f"simulation stopped {at}pitch theta reached the singularity of the zyx Euler angles in J(eta) (2) "
+                f"(|cos theta| < {PITCH_SINGULARITY_MARGIN:g}, within {margin:.2g} deg of +-90 deg; "
+                f"theta = {math.degrees(value):.6g} deg at t)")
+    if status == _kernel.NONFINITE:
+        return f"simulation diverged {at}{name} is not finite" + (f" ({logged})" if logged else "")
+    bound = f" {bounds.bound(q):.3g} {unit}" if bounds is not None else ""
+    factor = f"{DIVERGENCE_FACTOR:.0e}".replace("e+0", "e")
+    return (f"simulation diverged {at}{name} = {value:.3g} {unit} is beyond the divergence bound{bound} "
+            f"({factor} x the scenario's scale, docs/limits.md" + (f"; {logged})" if logged else ")"))
 
 
 def _check_compatible(plant: Vehicle, controller: LawController, reference: VelocityReference):
@@ -227,6 +441,7 @@ def simulate_closed_loop(
     nu0=None,
     z0=None,
     metadata: dict | None = None,
+    max_log_bytes: float | None = None,
 ) -> Result:
     """Simulate the closed loop with fixed-step RK4 in the compiled kernel.
 
@@ -248,23 +463,35 @@ def simulate_closed_loop(
         Initial state; zero by default.
     metadata : dict, optional
         Extra entries for ``Result.metadata``.
+    max_log_bytes : float, optional
+        Limit on the log's memory (bytes); default :func:`log_byte_limit` (``$QUASIVEL_MAX_LOG_BYTES``
+        or 2 GiB). The log takes ``(t_final / (dt log_every) + 2) (6n + 2) 8`` bytes.
 
     Raises
     ------
+    ConfigError
+        Before any work, if the log would exceed ``max_log_bytes`` (the message gives the
+        ``log_every`` that fits) or the run would take more than :data:`MAX_STEPS` steps.
     SimulationError
-        If the state becomes non-finite or the pitch reaches +-90 deg; its
-        ``partial`` attribute holds the samples logged until then.
+        If the state or the commanded force becomes non-finite or leaves its
+        :class:`DivergenceBounds` (diverged), or the pitch reaches the singularity
+        (``|cos theta| <`` :data:`~quasivel.kinematics.PITCH_SINGULARITY_MARGIN`); its
+        ``time`` and ``quantity`` say when and what, its ``partial`` attribute holds the
+        samples logged until then.
     """
     _check_compatible(plant, controller, reference)
     n = plant.dof
     n_steps, hold = _steps(t_final, dt, control_period, log_every)
+    _check_log_size(t_final, dt, n_steps, log_every, n, log_byte_limit(max_log_bytes))
     x = _initial_state(n, eta0, nu0, z0)
+    bounds = DivergenceBounds.for_loop(plant, controller, reference, x, t_final)
+    info = np.zeros(2)
     K = _kernel.n_log_samples(n_steps, log_every)
     log_t = np.empty(K)
     log = np.empty((K, 6 * n + 1))  # rows [eta, nu, z, nu_d, tau_cmd, tau, L]
     status, steps, k = kernel_for(n)(
         x, 0.0, float(dt), n_steps, hold, log_every, plant_arrays(plant), controller.kernel_arrays(),
-        reference.kernel_arrays(), log_t, log, np.zeros(0), False,
+        reference.kernel_arrays(), log_t, log, np.zeros(0), False, bounds.kernel_arrays(), info,
     )
     meta = {
         "vehicle": plant.name,
@@ -288,19 +515,8 @@ def simulate_closed_loop(
     if status == _kernel.OK:
         return result
     t_fail = steps * dt
-    if status == _kernel.SINGULAR:
-        raise SimulationError(
-            f"simulation stopped at t = {t_fail:.6g} s: pitch theta reached +-90 deg, the singularity of the "
-            "zyx Euler angles in J(eta) (2)",
-            time=t_fail, quantity="eta[4] (theta)", partial=result,
-        )
-    bad = [j for j in range(3 * n) if not math.isfinite(x[j])]
-    quantity = _state_name(n, bad[0]) if bad else "state"
-    raise SimulationError(
-        f"simulation diverged at t = {t_fail:.6g} s: {quantity} is not finite "
-        f"(last logged sample t = {log_t[k - 1] if k else 0.0:.6g} s)",
-        time=t_fail, quantity=quantity, partial=result,
-    )
+    raise SimulationError(_stop_message(status, n, info, t_fail, bounds, log_t[k - 1] if k else None),
+                          time=t_fail, quantity=quantity_name(n, int(info[0])), partial=result)
 
 
 def simulate(scenario_or_plant, controller=None, reference=None, **options) -> Result:
@@ -363,12 +579,21 @@ def simulate_ivp(
         Tolerances of DOP853.
     eta0, nu0, z0 : array_like, optional
         Initial state; zero by default.
+
+    Raises
+    ------
+    SimulationError
+        Where the pitch reaches the singularity, by the kernel's rule: an interval of dt
+        during which a stage of the solver, or its end, has ``|cos theta| <``
+        :data:`~quasivel.kinematics.PITCH_SINGULARITY_MARGIN` (``partial`` holds the samples
+        before it). The divergence bounds of :func:`simulate_closed_loop` are not applied.
     """
     _check_compatible(plant, controller, reference)
     if getattr(controller, "name", "") == "pid":
         raise ConfigError("simulate_ivp does not model a PID's memory and anti-windup; use simulate")
     n = plant.dof
     n_steps, _ = _steps(t_final, dt, None, 1)
+    _check_log_size(t_final, dt, n_steps, 1, n, log_byte_limit())
     x = _initial_state(n, eta0, nu0, z0)
 
     def control(t, x):
@@ -377,28 +602,59 @@ def simulate_ivp(
 
     def rhs(t, x, tau):
         eta, nu = x[:n], x[n : 2 * n]
+        if n == 6 and _pitch_singular(eta[4]):  # the kernel's rule: no stage inside the margin
+            raise _PitchSingularity
+        if tau is None:  # continuous control
+            tau = control(t, x).tau
         return np.concatenate([J(eta) @ nu, plant.acceleration(eta, nu, tau), reference(t) - nu])
 
     ts = np.arange(n_steps + 1) * dt
     xs = np.empty((n_steps + 1, 3 * n))
     taus, tau_cmds, Ls = np.empty((n_steps + 1, n)), np.empty((n_steps + 1, n)), np.empty(n_steps + 1)
     xs[0] = x
-    if zoh:
-        for i in range(n_steps):
+    stop = None  # (time, rows kept, theta) where the pitch singularity stopped the run, as in the kernel
+    intervals = range(n_steps)  # with a hold: one solve per interval of dt
+    if not zoh:  # one solve over the horizon; interval by interval only to find where the singularity stops it
+        try:
+            xs[:] = solve_ivp(rhs, (0.0, ts[-1]), x, method="DOP853", rtol=rtol, atol=atol, t_eval=ts,
+                              args=(None,)).y.T
+            if n != 6 or not any(_pitch_singular(th) for th in xs[:, 4]):
+                intervals = ()
+        except _PitchSingularity:
+            pass
+    for i in intervals:
+        tau = None
+        if zoh:
             sig = control(ts[i], xs[i])
             taus[i], tau_cmds[i], Ls[i] = sig.tau, sig.tau_cmd, sig.lyapunov
-            sol = solve_ivp(rhs, (ts[i], ts[i + 1]), xs[i], method="DOP853", rtol=rtol, atol=atol, args=(sig.tau,))
-            xs[i + 1] = sol.y[:, -1]
-    else:
-        sol = solve_ivp(lambda t, x: rhs(t, x, control(t, x).tau), (0.0, ts[-1]), x, method="DOP853",
-                        rtol=rtol, atol=atol, t_eval=ts, dense_output=False)
-        xs[:] = sol.y.T
-    for i in range(n_steps + 1) if not zoh else [n_steps]:
+            tau = sig.tau
+        try:
+            sol = solve_ivp(rhs, (ts[i], ts[i + 1]), xs[i], method="DOP853", rtol=rtol, atol=atol, args=(tau,))
+        except _PitchSingularity:
+            stop = (ts[i], i + 1, xs[i, 4])
+            break
+        xs[i + 1] = sol.y[:, -1]
+        if n == 6 and _pitch_singular(xs[i + 1, 4]):
+            stop = (ts[i + 1], i + 1, xs[i + 1, 4])
+            break
+    rows = n_steps + 1 if stop is None else stop[1]
+    # the control at the samples the loop did not record: all (continuous control), the last (hold, finished)
+    pending = range(rows) if not zoh else ([n_steps] if stop is None else [])
+    for i in pending:
         sig = control(ts[i], xs[i])
         taus[i], tau_cmds[i], Ls[i] = sig.tau, sig.tau_cmd, sig.lyapunov
-    return Result(
-        t=ts, eta=xs[:, :n], nu=xs[:, n : 2 * n], nu_d=reference(ts), tau=taus, tau_cmd=tau_cmds,
-        z=xs[:, 2 * n :], lyapunov=Ls,
+    ts = ts[:rows]
+    result = Result(
+        t=ts, eta=xs[:rows, :n], nu=xs[:rows, n : 2 * n], nu_d=reference(ts), tau=taus[:rows],
+        tau_cmd=tau_cmds[:rows], z=xs[:rows, 2 * n :], lyapunov=Ls[:rows],
         metadata={"vehicle": plant.name, "controller": controller.name, "dt": dt, "t_final": t_final,
                   "integrator": "solve_ivp/DOP853", "zoh": zoh, "rtol": rtol, "atol": atol},
     )
+    if stop is None:
+        return result
+    raise SimulationError(_stop_message(_kernel.SINGULAR, n, (4, stop[2]), stop[0]), time=stop[0],
+                          quantity=quantity_name(n, 4), partial=result)
+
+
+class _PitchSingularity(Exception):
+    """Raised inside :func:`simulate_ivp`'s right-hand side at the pitch singularity; never escapes it."""
