@@ -310,6 +310,46 @@ def test_two_cli_sweeps_started_at_once(reference, tmp_path):
     _assert_same(reference, path)
 
 
+def test_sigterm_stops_a_cli_sweep_cleanly(reference, tmp_path):
+    path = tmp_path / "term.sqlite"
+    code = textwrap.dedent(f"""
+        import time
+        import quasivel.sweep as sw
+        from quasivel.cli import main
+        real = sw._run_chunk
+        def slow(ctx, samples):
+            time.sleep(0.3)
+            return real(ctx, samples)
+        sw._run_chunk = slow
+        main(["sweep", {SCENARIO!r}, "--samples", "{N}", "--seed", "{SEED}", "--uncertainty", {SPEC!r},
+              "--dt", "{DT}", "--t-final", "{T_FINAL}", "--controllers", {LAWS!r}, "--chunk-size", "{CHUNK}",
+              "--out", {str(path)!r}])
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 240
+        while True:
+            assert proc.poll() is None and time.monotonic() < deadline
+            try:
+                if path.exists() and _rows(path) > 0:
+                    break
+            except sqlite3.OperationalError:
+                pass
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == 130 and "interrupted; finished chunks are saved" in err and "Traceback" not in err, err
+    assert not path.with_name(path.name + ".lock").exists()
+    wal = path.with_name(path.name + "-wal")
+    assert not wal.exists() or wal.stat().st_size == 0  # checkpointed: the file alone holds the chunks
+    assert 0 < _rows(path) < 2 * N
+    _sweep(path)
+    _assert_same(reference, path)
+
+
 # ----------------------------------------------------------------------------- the WAL and new_runs
 def test_the_file_alone_holds_every_run_at_the_end_even_with_a_reader_open(reference, tmp_path):
     path = tmp_path / "wal.sqlite"

@@ -13,6 +13,7 @@ line on stderr and exit code 2.
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -88,6 +89,13 @@ def sweep(scenario, samples, seed, spec, dt, t_final, workers, cluster, controll
     """
     from .sweep import run_sweep
 
+    def terminate(signum, frame):  # SIGTERM as Ctrl-C: the file is checkpointed and its lock removed
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, terminate)
+    except ValueError:  # not the main thread
+        previous = None
     try:
         s = run_sweep(scenario, samples, seed, spec, out, dt=dt, t_final=t_final, workers=workers,
                       cluster=cluster, chunk_size=chunk_size, progress=True, controllers=controllers)
@@ -95,6 +103,9 @@ def sweep(scenario, samples, seed, spec, dt, t_final, workers, cluster, controll
         click.echo(f"quasivel: interrupted; finished chunks are saved in {out}; run the same command to resume",
                    err=True)
         sys.exit(EXIT_INTERRUPTED)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     counts = ", ".join(f"{k} {v}" for k, v in sorted(s.status_counts.items()))
     click.echo(f"{s.samples} samples x {','.join(s.controllers)}: {s.new_runs} new runs; "
                f"file holds {s.samples_in_file} samples ({counts}); wrote {s.path}")

@@ -95,9 +95,11 @@ def cluster_identity(client) -> tuple[str, str]:
     QuasivelError
         No workers, a worker running other code than this process, or workers of different CPUs.
     """
+    try:
+        client.wait_for_workers(1, timeout=20)
+    except TimeoutError:
+        raise QuasivelError("the Dask cluster has no workers (waited 20 s)") from None
     found = client.run(sweep_store.process_identity)
-    if not found:
-        raise QuasivelError("the Dask cluster has no workers")
     code = sweep_store.code_identity()
     for addr, (c, _) in sorted(found.items()):
         if c != code:
