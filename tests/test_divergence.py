@@ -70,6 +70,19 @@ def test_the_bounds_follow_the_scenario():
     assert f == 1e6
 
 
+def test_the_batch_bounds_are_the_single_run_bounds_row_by_row():
+    """for_batch computes each (plant, tau_max) pair once: repeated plants, different limits."""
+    heavy = SC3.plant.scaled(mass=3.0)
+    limited = qv.GVCController(SC3.plant, [10.0] * 6, [10.0] * 6, [1.5] * 6, tau_max=[1e12] * 6)
+    plants = [SC3.plant, heavy, SC3.plant, SC3.plant, heavy]
+    controllers = [SC3.controller, SC3.controller, limited, SC3.controller, limited]
+    x0 = np.concatenate([np.zeros(6), [0.5, 0, 0, 0, 0, 0], np.zeros(6)])
+    rows = DivergenceBounds.for_batch(plants, controllers, SC3.reference, x0, 30.0)
+    for row, p, c in zip(rows, plants, controllers):
+        np.testing.assert_array_equal(row, DivergenceBounds.for_loop(p, c, SC3.reference, x0, 30.0).kernel_arrays())
+    assert rows[1, 18] > rows[0, 18] and rows[2, 18] == 1e6 * 1e12  # heavier plant, larger limit: larger bounds
+
+
 def test_a_commanded_force_beyond_its_bound_stops_the_run_before_the_plant_moves():
     """Absurd gains with actuator limits: tau stays within tau_max, tau_cmd is 1e12 times too large."""
     c = qv.GVCController(SURGE, [1e12] * 6, [1.0] * 6, [1.0] * 6, tau_max=[50.0] * 6)

@@ -74,14 +74,15 @@ class ArgumentError(QuasivelError, ValueError):
 
 
 class SimulationError(QuasivelError, RuntimeError):
-    """A simulation stopped early: a non-finite state or the Euler-angle singularity.
+    """A simulation stopped early: a state or force non-finite or beyond its divergence bound, or the
+    Euler-angle singularity (docs/limits.md).
 
     Attributes
     ----------
     time : float
         Simulated time (s) at which the run stopped.
     quantity : str
-        The state component that failed, e.g. ``"nu[2] (w)"``.
+        The state component or commanded force that failed, e.g. ``"nu[2] (w)"`` or ``"tau_cmd[0] (X)"``.
     partial : Result or None
         The samples logged before the failure, so that finished work is kept.
     """

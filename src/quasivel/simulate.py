@@ -321,21 +321,42 @@ class DivergenceBounds:
         t_final : float
             Horizon (s).
         """
+        return cls._of(plant, controller.tau_max, _reference_bounds(reference), x0, t_final)
+
+    @classmethod
+    def for_batch(cls, plants, controllers, reference: VelocityReference, x0, t_final: float) -> np.ndarray:
+        """The stopping rules of a batch of closed loops, one row of :meth:`kernel_arrays` per run.
+
+        Computed once per distinct (plant, tau_max) pair: batches repeat plants.
+
+        Parameters
+        ----------
+        plants, controllers : sequence
+            One plant and one controller per run.
+        reference : VelocityReference
+            Shared by all runs.
+        x0 : array_like, shape (3n,)
+            Initial state, shared.
+        t_final : float
+            Horizon (s).
+        """
+        ref, rows, done = _reference_bounds(reference), [], {}
+        for p, c in zip(plants, controllers):
+            key = (id(p), None if c.tau_max is None else np.asarray(c.tau_max, dtype=float).tobytes())
+            if key not in done:
+                done[key] = cls._of(p, c.tau_max, ref, x0, t_final).kernel_arrays()
+            rows.append(done[key])
+        return np.stack(rows)
+
+    @classmethod
+    def _of(cls, plant: Vehicle, tau_max, ref: tuple, x0, t_final: float) -> "DivergenceBounds":
         n = plant.dof
         x0 = np.asarray(x0, dtype=float)
-        ref = reference.kernel_arrays()
-        axes = ref.terms[:, 0].astype(int)
-        v_ref, a_ref = np.abs(ref.offset).astype(float), np.zeros(n)
-        np.add.at(v_ref, axes, np.abs(ref.terms[:, 1]))
-        np.add.at(a_ref, axes, np.abs(ref.terms[:, 1] * ref.terms[:, 2]))
-        if ref.times.size:
-            v_ref += np.max(np.abs(ref.values), axis=0)
-        if ref.times.size > 1:
-            a_ref += np.max(np.abs(np.diff(ref.values, axis=0) / np.diff(ref.times)[:, None]), axis=0)
+        v_ref, a_ref = ref
         S = np.maximum(1.0, v_ref + np.abs(x0[n : 2 * n]))
         F = (np.abs(plant.M) @ (S + a_ref) + (np.abs(plant.linear_damping) + np.abs(plant.quadratic_damping) * S) @ S
              + abs(plant.weight) + abs(plant.buoyancy))
-        tau_max = np.zeros(n) if controller.tau_max is None else np.asarray(controller.tau_max, dtype=float)
+        tau_max = np.zeros(n) if tau_max is None else np.asarray(tau_max, dtype=float)
         f = DIVERGENCE_FACTOR
         return cls(nu=f * S, z=np.abs(x0[2 * n :]) + f * S * max(float(t_final), 1.0), tau_cmd=f * np.maximum(F, tau_max))
 
@@ -354,6 +375,21 @@ class DivergenceBounds:
             The quantity, 0 <= q < 4n.
         """
         return float(self.kernel_arrays()[q])
+
+
+def _reference_bounds(reference: VelocityReference) -> tuple[np.ndarray, np.ndarray]:
+    """Upper bounds of ``|nu_d_i(t)|`` and ``|nu_d_dot_i(t)|`` over all t, from the reference's parts."""
+    ref = reference.kernel_arrays()
+    n = ref.offset.size
+    axes = ref.terms[:, 0].astype(int)
+    v_ref, a_ref = np.abs(ref.offset).astype(float), np.zeros(n)
+    np.add.at(v_ref, axes, np.abs(ref.terms[:, 1]))
+    np.add.at(a_ref, axes, np.abs(ref.terms[:, 1] * ref.terms[:, 2]))
+    if ref.times.size:
+        v_ref += np.max(np.abs(ref.values), axis=0)
+    if ref.times.size > 1:
+        a_ref += np.max(np.abs(np.diff(ref.values, axis=0) / np.diff(ref.times)[:, None]), axis=0)
+    return v_ref, a_ref
 
 
 def quantity_name(n: int, q: int) -> str:
