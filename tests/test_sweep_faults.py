@@ -183,7 +183,7 @@ def test_1e8_samples_start_and_commit_quickly_with_bounded_memory(tmp_path):
         status = Path(f"/proc/{proc.pid}/status")
         if status.exists():
             peak_kb = int(next(ln for ln in status.read_text().splitlines() if ln.startswith("VmHWM")).split()[1])
-            assert peak_kb < 1_500_000, f"peak resident {peak_kb / 1e6:.2f} GB"  # the old plan took 4.4 GB
+            assert peak_kb < 800_000, f"peak resident {peak_kb / 1e6:.2f} GB"  # 0.25 GB here; the old plan took 4.4
     finally:
         proc.kill()
         proc.wait()
@@ -427,7 +427,10 @@ def test_resume_refuses_another_pid_anti_windup(tmp_path):
     _sweep(path, scenario=_pid_scenario(True), samples=4, controllers=None)
     with pytest.raises(qv.ConfigError, match="another sweep") as e:
         _sweep(path, scenario=_pid_scenario(False), samples=8, controllers=None)
-    assert e.value.key in ("model_sha256", "scenario_sha256") and _rows(path) == 4
+    assert e.value.key == "scenario_sha256" and "scenario built in Python" in str(e.value) and _rows(path) == 4
+    # the same laws in a scenario file: the model hash alone tells them apart
+    sc_true, sc_false = _pid_scenario(True), _pid_scenario(False)
+    assert store.model_sha256(sc_true, [sc_true.controller]) != store.model_sha256(sc_false, [sc_false.controller])
     assert _sweep(path, scenario=_pid_scenario(True), samples=8, controllers=None).new_runs == 4
 
 

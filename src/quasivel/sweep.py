@@ -6,13 +6,16 @@ each under one or more controllers that keep the scenario's model (law (34) of
 Herman & Adamski 2017, with ``M_hat`` the nominal M), and writes one row per run
 (sample, controller) to a SQLite file. Chunks of samples go through
 :func:`quasivel.batch.simulate_batch`, in this process, in local worker processes
-or on a Dask cluster; only this process writes the file, one transaction per
-chunk, so a sweep killed at any moment keeps every finished chunk and is resumed
-by running it again.
+or on a Dask cluster (:mod:`quasivel.sweep_dask`); only this process writes the
+file, one transaction per chunk, so a sweep killed at any moment keeps every
+finished chunk and is resumed by running it again. A worker killed mid-chunk
+costs only that chunk, run again; a second sweep on the same file is refused
+(the file, its identity and its lock: :mod:`quasivel.sweep_store`).
 
 Run ``i`` draws its plant from ``numpy.random.default_rng([seed, i])`` alone, so
-the results do not depend on the number of workers, the backend or the chunking.
-The database schema is in ``docs/sweeps.md``.
+the results do not depend on the number of workers, the backend or the chunking,
+and the samples are planned lazily, chunk by chunk: memory does not grow with
+``samples``. The database schema is in ``docs/sweeps.md``.
 """
 
 from __future__ import annotations

@@ -49,7 +49,9 @@ SCALAR_METRICS = tuple(_kernel.SCALAR_METRICS[:2])
 #: Columns of ``runs``, in the order of the rows a chunk returns.
 RUN_COLUMNS = ("sample", "controller", "seed", "status", "steps", "reason", "params", *SCALAR_METRICS,
                *AXIS_METRICS)
-#: Meta fields that must agree for a file to be resumed, with their names in messages (checked in this order).
+#: Meta fields that must agree for a file to be resumed, with their names in messages, checked in this
+#: order: what the command line gives, then the code and CPU (the hashes below depend on the code), then
+#: the scenario's text and numbers.
 IDENTITY = {
     "scenario": "scenario",
     "spec": "uncertainty SPEC",
@@ -57,12 +59,12 @@ IDENTITY = {
     "dt": "dt",
     "t_final": "t_final",
     "controllers": "controllers",
-    "scenario_sha256": "scenario file (its text changed)",
-    "model_sha256": "plant, controller model, gains, reference or initial state",
     "schema_version": "file layout",
     "quasivel_version": "quasivel version",
     "code": "code",
     "cpu": "CPU",
+    "scenario_sha256": "scenario file (its text changed)",
+    "model_sha256": "plant, controller model, gains, reference or initial state",
 }
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 #: Modules that do not change a run's numbers (left out of the code hash, so editing them keeps a sweep resumable).
@@ -76,10 +78,10 @@ def _canonical(x):
     """Plain JSON data of the raw numbers of ``x`` (vehicles by their file parameters, no derived matrices)."""
     from .vehicle import Vehicle
 
-    if isinstance(x, Vehicle):
-        keys = ("dof", "mass", "inertia", "added_mass", "linear_damping", "quadratic_damping", "r_g", "r_b",
-                "weight", "buoyancy", "tau_max")
-        return {k: None if getattr(x, k) is None else np.asarray(getattr(x, k), dtype=float).tolist() for k in keys}
+    if isinstance(x, Vehicle):  # its parameters (init fields), not the matrices derived from them
+        keys = [f.name for f in dataclasses.fields(x) if f.init and f.name not in ("name", "description")]
+        return {k: _canonical(getattr(x, k)) if isinstance(getattr(x, k), (bool, str)) or getattr(x, k) is None
+                else np.asarray(getattr(x, k), dtype=float).tolist() for k in keys}
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
         return {"type": type(x).__name__, **{f.name: _canonical(getattr(x, f.name)) for f in dataclasses.fields(x)}}
     if isinstance(x, np.ndarray):
@@ -315,6 +317,8 @@ def _same(key: str, ours: str, theirs: str | None) -> bool:
 
 def _refusal(key: str, ours: str, theirs: str | None) -> str:
     label, there = IDENTITY[key], "not recorded" if theirs is None else repr(theirs)
+    if key == "scenario_sha256" and ours.startswith("in-memory:"):
+        label = "scenario built in Python (its content)"
     if key == "cpu":
         return (f"written on another CPU: {there} there, {ours!r} here; the compiled kernel may round differently, "
                 "so resuming would mix runs of two CPUs (resume on that CPU type, or choose another --out)")
