@@ -9,7 +9,7 @@ import quasivel as qv
 from quasivel import _kernel
 from quasivel.kinematics import J, Rzyx, Smtrx, Tzyx
 from quasivel.simulate import plant_arrays
-from quasivel.vehicle import rigid_body_inertia
+from quasivel.vehicle import GRAVITY, rigid_body_inertia
 
 VEHICLES = {name: qv.load_vehicle(name) for name in qv.builtin_vehicles()}
 vel = st.floats(-5, 5, allow_nan=False)
@@ -141,3 +141,59 @@ def test_kernel_reports_the_pitch_singularity():
     assert st_ == _kernel.SINGULAR
     with pytest.raises(ValueError, match="singular"):
         Tzyx(0.0, np.pi / 2)
+
+
+# --------------------------------------------------------------------------- weight and buoyancy follow the mass
+# issue 7, item 8: scaled(mass=f) used to keep the old weight (case3 at f = 0.8: W - m g = 490 N)
+def test_scaled_mass_derives_the_weight_again_and_keeps_a_given_buoyancy():
+    v = qv.load_vehicle("underwater_250")
+    assert v.weight_derived and not v.buoyancy_derived
+    for f in (0.5, 0.8, 1.2):
+        for w in (v.scaled(mass=f), v.replace(mass=f * v.mass)):
+            assert w.weight == pytest.approx(w.mass * GRAVITY, rel=1e-15)
+            assert w.mass == pytest.approx(f * v.mass, rel=1e-15)
+            assert w.buoyancy == v.buoyancy  # rho g V of the hull: not a function of the mass
+            assert w.weight_derived
+
+
+def test_neutrally_buoyant_vehicle_stays_neutrally_buoyant():
+    v = qv.load_vehicle("airship_as500")
+    assert v.weight == v.buoyancy and v.buoyancy_derived
+    w = v.scaled(mass=0.5)
+    assert w.weight == w.buoyancy == pytest.approx(0.5 * v.weight, rel=1e-15)
+    np.testing.assert_allclose(w.restoring(np.zeros(6))[:3], 0.0, atol=1e-12)  # no net heave force
+    # a buoyancy given in the call is kept, and from then on
+    lifted = v.replace(buoyancy=1.1 * v.buoyancy).scaled(mass=0.9)
+    assert lifted.buoyancy == pytest.approx(1.1 * v.buoyancy) and not lifted.buoyancy_derived
+    assert lifted.weight == pytest.approx(0.9 * v.weight)
+
+
+def test_a_given_weight_does_not_silently_survive_a_new_mass():
+    v = qv.load_vehicle("underwater_250").replace(weight=2400.0)  # W given: ballast, say
+    assert not v.weight_derived
+    with pytest.raises(qv.ConfigError) as info:
+        v.scaled(mass=0.8)
+    assert info.value.key == "weight" and "2400" in str(info.value) and "weight=" in str(info.value)
+    with pytest.raises(qv.ConfigError, match="weight"):
+        v.replace(mass=200.0)
+    assert v.scaled(mass=0.8, weight=0.8).weight == pytest.approx(1920.0)  # said what it becomes
+    assert v.replace(mass=200.0, weight=None).weight == pytest.approx(200.0 * GRAVITY)
+    assert v.scaled(added_mass=1.1).weight == 2400.0  # no new mass: W is kept
+
+
+def test_uncertainty_draw_of_mass_keeps_the_buoyancy_even_where_it_is_derived():
+    """The `mass` range changes m and W by one factor and never B (docs/sweeps.md)."""
+    from quasivel.uncertainty import Range, UncertaintySpec
+
+    v = qv.load_vehicle("airship_as500")
+    p, params, status = UncertaintySpec(mass=Range(0.3)).sample(v, np.random.default_rng(3))
+    assert status == "ok" and params["mass"] != 1.0
+    assert p.weight == pytest.approx(v.weight * params["mass"]) and p.buoyancy == v.buoyancy
+
+
+def test_readme_batch_example_plants_have_weight_m_g():
+    """The README's `sc.plant.scaled(mass=f, added_mass=f)` on case3 keeps W = m g for every f."""
+    sc = qv.load_scenario("case3")
+    for f in (0.8, 0.9, 1.0, 1.1, 1.2):
+        p = sc.plant.scaled(mass=f, added_mass=f)
+        assert abs(p.weight - p.mass * GRAVITY) < 1e-9 * p.weight

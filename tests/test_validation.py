@@ -316,8 +316,28 @@ SCENARIO_CASES = {
     "eta0-at-pitch-singularity": (_top("eta0", [0, 0, 0, 0, math.pi / 2, 0]), "eta0", ("singularity",)),
     "reference-type": (_ref(type="sine"), "reference.type", ("paper39",)),
     "reference-constant-without-values": (_ref(type="constant"), "reference.values", ("values",)),
-    "reference-constant-wrong-length": (_ref(type="constant", values=[1.0, 0.0, 0.0]), "reference",
-                                        ("3 components", "6")),
+    "reference-constant-wrong-length": (_ref(type="constant", values=[1.0, 0.0, 0.0]), "reference.values",
+                                        ("6 entries", "got 3")),
+    # issue 7: a sinusoid row of 3 numbers was a reshape traceback
+    "reference-sinusoid-row-of-3": (_ref(type="sinusoids", terms=[[0, 0.3, 0.2]]), "reference.terms",
+                                    ("4 numbers", "rows of 3")),
+    # issue 7: an offset of 3 numbers on a 6-DOF vehicle was blamed on reference.terms
+    "reference-offset-3-on-6dof": (_ref(type="sinusoids", offset=[2.0, 0.0, 0.0],
+                                        terms=[[5, 0.1, 0.2, 0.0]]), "reference.offset", ("6 entries", "got 3")),
+    "reference-sinusoid-axis-out-of-range": (_ref(type="sinusoids", terms=[[6, 0.1, 0.2, 0.0]]), "reference.terms",
+                                             ("axis", "0..5")),
+    "reference-sinusoid-huge-omega": (_ref(type="sinusoids", terms=[[0, 0.1, 1e300, 0.0]]), "reference.terms",
+                                      ("omega",)),
+    "reference-pwl-row-length": (_ref(type="piecewise_linear", times=[0.0, 1.0], values=[[0.0] * 6, [1.0] * 5]),
+                                 "reference.values", ("6 entries", "got 5")),
+    "reference-pwl-rows-vs-times": (_ref(type="piecewise_linear", times=[0.0, 1.0, 2.0], values=[[0.0] * 6] * 2),
+                                    "reference.values", ("one row", "3 times")),
+    "reference-pwl-not-increasing": (_ref(type="piecewise_linear", times=[0.0, 2.0, 1.0], values=[[0.0] * 6] * 3),
+                                     "reference.times", ("increasing",)),
+    "reference-constant-huge": (_ref(type="constant", values=[1e300] + [0.0] * 5), "reference.values",
+                                ("within",)),
+    "reference-constant-with-terms": (_ref(type="constant", values=[1.0] * 6, terms=[[0, 1, 1, 0]]),
+                                      "reference.terms", ("takes only values",)),
     "reference-paper39-with-values": (_ref(type="paper39", values=[1.0] * 6), "reference.values",
                                       ("no parameters",)),
 }
@@ -453,7 +473,7 @@ def test_diverging_simulation_raises_with_time_quantity_and_partial(tmp_path):
     assert isinstance(exc, quasivel.QuasivelError)
     msg = str(exc)
     assert "\n" not in msg
-    assert "diverged" in msg and "not finite" in msg
+    assert "diverged" in msg and ("not finite" in msg or "divergence bound" in msg)  # NaN, or by size (issue 7)
     assert 0.0 < exc.time < 20.0
     assert f"t = {exc.time:.6g} s" in msg
     assert re.fullmatch(r"(eta|nu|z)\[\d\] \(.+\)", exc.quantity), exc.quantity
@@ -541,3 +561,138 @@ def test_every_vehicle_key_can_be_overridden_in_a_scenario():
     from quasivel.vehicle import _VehicleFile
 
     assert set(_VehicleFile.model_fields) - {"name", "dof"} <= set(_PlantFile.model_fields)
+
+
+# --------------------------------------------------------------------------- issue 7: the table rows of the config layer
+def _cli(*args):
+    from click.testing import CliRunner
+
+    from quasivel.cli import main
+
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def _one_line_cli_error(r, *words):
+    assert r.exit_code == 2, (r.exit_code, r.output)
+    assert "Traceback" not in r.output
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("quasivel: error: "), r.output
+    for w in words:
+        assert str(w) in lines[0], (w, lines[0])
+
+
+def test_binary_file_as_vehicle_scenario_or_uncertainty_is_one_config_error(tmp_path):
+    """Row: a binary or non-UTF-8 file was a UnicodeDecodeError traceback."""
+    from quasivel.uncertainty import load_spec
+
+    path = tmp_path / "blob.toml"
+    path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe" + "mass = 1 # caf\u00e9".encode("latin-1"))
+    for load in (quasivel.load_vehicle, quasivel.load_scenario, load_spec):
+        with pytest.raises(ConfigError) as info:
+            load(path)
+        check_message(info.value, path, None, "not a UTF-8 text file", "0x89")
+    # a scenario that names the binary file as its vehicle names the binary file
+    s = builtin_dict("scenarios", "case3")
+    s["vehicle"] = "blob.toml"
+    scen = write(tmp_path / "scenario.toml", s)
+    with pytest.raises(ConfigError) as info:
+        quasivel.load_scenario(scen)
+    assert str(path) in str(info.value) and "UTF-8" in str(info.value)
+    # and the command line
+    _one_line_cli_error(_cli("show", path), path, "not a UTF-8 text file")
+    _one_line_cli_error(_cli("run", path, "--out", tmp_path / "o"), path, "not a UTF-8 text file")
+    _one_line_cli_error(_cli("run", scen, "--out", tmp_path / "o"), path, "UTF-8")
+    _one_line_cli_error(_cli("sweep", "case3", "--uncertainty", path, "--samples", 1, "--seed", 0,
+                             "--out", tmp_path / "s.db"), path, "not a UTF-8 text file")
+
+
+def test_sinusoid_row_of_three_numbers(tmp_path):
+    """Row: terms = [[0, 0.3, 0.2]] was a reshape traceback from references.py."""
+    with pytest.raises(ConfigError) as info:
+        quasivel.sinusoids([1.0, 0, 0], [[0, 0.3, 0.2]])
+    assert info.value.key == "reference.terms" and "4 numbers" in str(info.value)
+    path = write(tmp_path / "s.toml", SCENARIO_CASES["reference-sinusoid-row-of-3"][0]())
+    _one_line_cli_error(_cli("run", path, "--out", tmp_path / "o"), path, "'reference.terms'", "rows of 3")
+
+
+def test_reference_offset_of_three_numbers_on_a_six_dof_vehicle(tmp_path):
+    """Row: the error blamed reference.terms instead of offset."""
+    path = write(tmp_path / "s.toml", SCENARIO_CASES["reference-offset-3-on-6dof"][0]())
+    with pytest.raises(ConfigError) as info:
+        quasivel.load_scenario(path)
+    check_message(info.value, path, "reference.offset", "6 entries")
+    _one_line_cli_error(_cli("run", path, "--out", tmp_path / "o"), path, "'reference.offset'", "got 3")
+
+
+HUGE_OR_TINY = {
+    # id: (key, value, key blamed, words)
+    "mass-1e308": ("mass", 1e308, "mass", ("between", "kg")),
+    "mass-1e-300": ("mass", 1e-300, "mass", ("between",)),
+    "mass-huge-integer": ("mass", 10**400, "mass", ("integer out of range",)),
+    "inertia-1e300": ("inertia", [[1e300, 0, 0], [0, 1, 0], [0, 0, 1]], "inertia", ("<= 1e+15",)),
+    "inertia-tiny": ("inertia", [1e-300] * 3, "inertia", ("numerically singular", "condition number")),  # M_A = 0
+    "added-mass-1e308": ("added_mass", [1e308] * 6, "added_mass", ("<= 1e+15",)),
+    "damping-1e300": ("quadratic_damping", [1e300] * 6, "quadratic_damping", ("<= 1e+15",)),
+    "r_g-1e300": ("r_g", [0.0, 0.0, 1e300], "r_g", ("<= 10000 m",)),
+    "weight-1e308": ("weight", 1e308, "weight", ("<= 1e+13 N",)),
+    "tau_max-1e308": ("tau_max", [1e308] * 6, "tau_max", ("<= 1e+13",)),
+}
+
+
+@pytest.mark.parametrize("case", list(HUGE_OR_TINY), ids=list(HUGE_OR_TINY))
+def test_numbers_beyond_physical_ranges_are_rejected_without_warnings(tmp_path, case):
+    """Row: mass = 1e308 gave overflow warnings and a ValueError traceback."""
+    import warnings
+
+    key, value, blamed, words = HUGE_OR_TINY[case]
+    d = _set(key, value)()
+    if case == "inertia-tiny":
+        d["added_mass"] = [0.0] * 6  # else the added inertia keeps M well conditioned
+    path = write(tmp_path / "boat.toml", d)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow warning on the way is a failure too
+        with pytest.raises(ConfigError) as info:
+            quasivel.load_vehicle(path)
+    check_message(info.value, path, blamed, *words)
+    _one_line_cli_error(_cli("show", path), path, f"'{blamed}'")
+
+
+def test_vehicle_api_rejects_huge_mass_with_the_key():
+    import warnings
+
+    v = quasivel.load_vehicle("underwater_250")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for bad in (1e308, 10**400):
+            with pytest.raises(ConfigError) as info:
+                v.replace(mass=bad)
+            assert info.value.key == "mass"
+        with pytest.raises(ConfigError) as info:
+            v.scaled(mass=1e300)
+        assert info.value.key == "mass"
+
+
+def test_scenario_without_reference_uses_39_and_says_so(tmp_path):
+    """Row: a scenario with no [reference] table silently used (39); it is the documented default."""
+    d = builtin_dict("scenarios", "case3")
+    del d["reference"]
+    path = write(tmp_path / "noref.toml", d)
+    sc = quasivel.load_scenario(path)
+    assert sc.default_reference
+    t = np.linspace(0, 60, 601)
+    np.testing.assert_array_equal(sc.reference(t), quasivel.paper39(6)(t))
+    assert "(39)" in sc.describe_reference() and "default" in sc.describe_reference()
+    given = quasivel.load_scenario("case3")
+    assert not given.default_reference and "default" not in given.describe_reference()
+    r = _cli("run", path, "--out", tmp_path / "o", "--t-final", "0.1", "--dt", "0.01", "--no-plots")
+    assert r.exit_code == 0, r.output
+    first = r.stdout.splitlines()[0]
+    assert "reference: paper39" in first and "(39)" in first and "no [reference] table" in first
+    r = _cli("run", "case3", "--out", tmp_path / "o3", "--t-final", "0.1", "--dt", "0.01", "--no-plots")
+    assert r.exit_code == 0 and "reference: paper39" in r.stdout and "default" not in r.stdout
+
+
+def test_readme_documents_the_default_reference():
+    readme = (Path(quasivel.__file__).parents[2] / "README.md").read_text()
+    section = readme.split("## Your own scenario", 1)[1].split("\n## ", 1)[0]
+    assert "[reference]" in section and "paper39" in section and "default" in section

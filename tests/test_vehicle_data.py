@@ -86,9 +86,12 @@ def test_airship_geometry_mass_weight():
     close(4.0 / 3.0 * np.pi * a * b * b, VOLUME, rtol=1e-12)
     m = RHO_AIR * VOLUME
     assert d["mass"] == pytest.approx(m, rel=1e-12) == pytest.approx(18.375)  # paper's value
-    close(d["weight"], m * G)
-    close(d["buoyancy"], RHO_AIR * VOLUME * G)
-    assert d["weight"] == d["buoyancy"]  # neutrally buoyant
+    # W and B are derived (W = m g, B = W: neutrally buoyant), so they follow the mass
+    assert "weight" not in d and "buoyancy" not in d
+    v = pytest.importorskip("quasivel").load_vehicle("airship_as500")
+    close(v.weight, m * G)
+    close(v.buoyancy, RHO_AIR * VOLUME * G)
+    assert v.weight == v.buoyancy and v.weight_derived and v.buoyancy_derived
     assert d["r_b"] == [0.0, 0.0, 0.0]
     assert d["r_g"] == [0.0, 0.0, 0.6]
 
@@ -192,7 +195,8 @@ def test_underwater_scale_mass_weight_buoyancy():
     close(lam, 0.512, rtol=1e-3)
     assert d["mass"] == 250.0
     close(REX_MASS * froude(lam, 1, 0, 0), 250.0, rtol=1e-12)
-    close(d["weight"], 250.0 * G)
+    assert "weight" not in d  # W = m g is derived and follows the mass; B = rho g V is given
+    close(pytest.importorskip("quasivel").load_vehicle("underwater_250").weight, 250.0 * G)
     close(d["buoyancy"], REX_RHO * G * REX_VOLUME * froude(lam, 0, 3, 0))
     close(d["buoyancy"], 2487.86)
     assert d["r_g"] == [0.0, 0.0, 0.0]

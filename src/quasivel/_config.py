@@ -38,12 +38,56 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError("is a directory, expected a TOML file", source=str(path)) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"not valid TOML: {exc}", source=str(path)) from None
+    except UnicodeDecodeError as exc:  # tomllib decodes the bytes as UTF-8 before parsing
+        raise ConfigError(f"not a UTF-8 text file (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
+                          "a TOML file must be UTF-8 text", source=str(path)) from None
+    except ValueError as exc:  # e.g. a NUL character in the path
+        raise ConfigError(f"not a usable file path: {exc}", source=repr(str(path))) from None
     except OSError as exc:
-        raise ConfigError(f"cannot be read: {exc.strerror}", source=str(path)) from None
+        raise ConfigError(f"cannot be read: {exc.strerror or exc}", source=str(path)) from None
+
+
+#: TOML integers are 64-bit (TOML 1.0); Python's tomllib reads any size, which no float can hold.
+_INT64 = (-(2**63), 2**63 - 1)
+
+
+def _integer_out_of_range(data: Any, path: tuple = ()) -> str | None:
+    """The dotted key of the first integer outside 64 bits in a parsed document, or None."""
+    if isinstance(data, dict):
+        items = data.items()
+    elif isinstance(data, list):
+        items = enumerate(data)
+    else:
+        return None if isinstance(data, bool) or not isinstance(data, int) or _INT64[0] <= data <= _INT64[1] else \
+            _dotted(path)
+    for k, v in items:
+        found = _integer_out_of_range(v, (*path, k))
+        if found is not None:
+            return found
+    return None
+
+
+def _dotted(loc) -> str:
+    """``("plant", "added_mass", 2, 0)`` -> ``"plant.added_mass[2][0]"``."""
+    out = ""
+    for p in loc:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out
+
+
+def _short(x, width: int = 60) -> str:
+    r = repr(x)
+    return r if len(r) <= width else r[: width - 3] + "..."
+
+
+def _is_branch_label(part) -> bool:
+    """Pydantic names the member of a union it tried (``float``, ``list[float]``, ``function-...``)."""
+    return isinstance(part, str) and (part in ("float", "int", "str", "bool", "none", "dict") or "[" in part
+                                      or part.startswith("function-"))
 
 
 def _describe(err: dict) -> tuple[str, str]:
-    key = ".".join(str(p) for p in err["loc"] if not str(p).startswith("function-"))
+    key = _dotted([p for p in err["loc"] if not _is_branch_label(p)])
     kind = err["type"]
     if kind == "extra_forbidden":
         return key, "unknown key"
@@ -52,15 +96,28 @@ def _describe(err: dict) -> tuple[str, str]:
     msg = err["msg"]
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, ") :]
-    return key, f"{msg} (got {err.get('input')!r})" if kind.endswith("_type") else msg
+    return key, f"{msg} (got {_short(err.get('input'))})" if kind.endswith("_type") else msg
+
+
+def _most_specific(errors: list[dict]) -> dict:
+    """Of the errors of the first failing key, the deepest: for a union (a number, a list or a list of
+    rows) it is the member that matches the shape of the value, not the first one tried."""
+    first = errors[0]["loc"][:1]
+    same = [e for e in errors if e["loc"][:1] == first]
+    return max(same, key=lambda e: len(e["loc"]))
 
 
 def parse(model: type[T], data: dict[str, Any], *, source: str | None, prefix: str | None = None) -> T:
     """Validate ``data`` against ``model``; the first problem becomes a ConfigError."""
+    big = _integer_out_of_range(data)
+    if big is not None:
+        key = f"{prefix}.{big}" if prefix else big
+        raise ConfigError("integer out of range (TOML integers are 64-bit; write a float such as 1e30)",
+                          source=source, key=key)
     try:
         return model.model_validate(data)
     except pydantic.ValidationError as exc:
-        key, problem = _describe(exc.errors()[0])
+        key, problem = _describe(_most_specific(exc.errors()))
         if prefix:
             key = f"{prefix}.{key}" if key else prefix
         raise ConfigError(problem, source=source, key=key or None) from None

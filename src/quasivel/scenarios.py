@@ -17,7 +17,7 @@ A scenario is a TOML file (built-in by name, e.g. ``case1``, or a path)::
     Lambda = [0.35, 0.35, 0.35, 1.0, 1.0, 1.0]
     saturate = true                  # clip tau to the vehicle's tau_max
 
-    [reference]
+    [reference]                      # optional; without it the paper's (39) (Scenario.default_reference)
     type = "paper39"                 # paper39 | constant | sinusoids | piecewise_linear
 
 The controller's model is ``vehicle`` as written (before ``[plant]`` changes),
@@ -27,6 +27,7 @@ eq. (34), is studied. Unknown keys are rejected.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -37,7 +38,7 @@ import pydantic
 from . import _config
 from .controllers import LawController, make_controller
 from .errors import ConfigError, SimulationError
-from .references import VelocityReference, constant, paper39, piecewise_linear, sinusoids
+from .references import MAX_VELOCITY, VelocityReference, constant, paper39, piecewise_linear, sinusoids
 from .vehicle import Vehicle, load_vehicle
 
 __all__ = ["Scenario", "load_scenario", "scenario_from_dict", "builtin_scenarios"]
@@ -116,6 +117,9 @@ class Scenario:
         ``t_final``, ``dt``, ``control_period``, ``log_every``, ``eta0``, ``nu0``.
     source : str or None
         The file it came from.
+    default_reference : bool
+        True when the file has no ``[reference]`` table and (39) is used by default
+        (:meth:`describe_reference` says so; ``quasivel run`` prints it).
     """
 
     name: str
@@ -127,6 +131,7 @@ class Scenario:
     source: str | None = None
     baselines: dict = field(default_factory=dict)
     uncertainty: object = None  # an UncertaintySpec from the file's [uncertainty] table, or None
+    default_reference: bool = False  # True: the file has no [reference] table, so (39) is used
 
     #: keywords accepted by :meth:`simulate` as overrides
     OVERRIDES = ("t_final", "dt", "control_period", "log_every", "eta0", "nu0", "z0")
@@ -160,6 +165,11 @@ class Scenario:
         t = np.linspace(0.0, float(self.options.get("t_final") or 60.0), 601)
         nu_bar = np.mean(np.abs(self.reference(t)), axis=0)
         return matched_controller(name, gvc, nu_bar=nu_bar)
+
+    def describe_reference(self) -> str:
+        """One line naming the desired velocity of this scenario, and whether it is the default."""
+        note = " (the default: the scenario has no [reference] table)" if self.default_reference else ""
+        return f"reference: {self.reference.describe()}{note}"
 
     def simulate(self, **overrides):
         """Run the scenario with :func:`quasivel.simulate_closed_loop`.
@@ -198,6 +208,19 @@ def _reference(spec: _ReferenceFile, dof: int) -> VelocityReference:
         if extra:
             raise ConfigError("paper39 takes no parameters", key=f"reference.{extra[0]}")
         return paper39(dof)
+    allowed = {"constant": ("values",), "sinusoids": ("offset", "terms"), "piecewise_linear": ("times", "values")}
+    extra = [k for k in ("values", "offset", "terms", "times") if getattr(spec, k) is not None
+             and k not in allowed[spec.type]]
+    if extra:
+        raise ConfigError(f"a {spec.type} reference takes only {' and '.join(allowed[spec.type])}",
+                          key=f"reference.{extra[0]}")
+    # the vehicle's number of DOF first, so that the error names the key that has the wrong length
+    rows = spec.values if spec.type == "piecewise_linear" else [spec.values]
+    for key, vecs in (("offset", [spec.offset]), ("values", rows)):
+        for v in vecs or []:
+            if isinstance(v, list) and len(v) != dof:
+                raise ConfigError(f"must have {dof} entries, one per component of nu of the {dof}-DOF vehicle, "
+                                  f"got {len(v)}", key=f"reference.{key}")
     if spec.type == "constant":
         if spec.values is None:
             raise ConfigError("constant reference needs 'values'", key="reference.values")
@@ -206,7 +229,8 @@ def _reference(spec: _ReferenceFile, dof: int) -> VelocityReference:
         ref = sinusoids(spec.offset if spec.offset is not None else np.zeros(dof), spec.terms or [])
     else:
         if spec.times is None or spec.values is None:
-            raise ConfigError("piecewise_linear needs 'times' and 'values'", key="reference.times")
+            raise ConfigError("piecewise_linear needs 'times' and 'values'",
+                              key="reference.times" if spec.times is None else "reference.values")
         ref = piecewise_linear(spec.times, spec.values)
     if ref.dof != dof:
         raise ConfigError(f"reference has {ref.dof} components, the vehicle {dof}", key="reference")
@@ -288,21 +312,43 @@ def scenario_from_dict(data: dict[str, Any], *, source: str | None = None, name:
     if spec.uncertainty is not None:
         from .uncertainty import spec_from_mapping
 
-        uncertainty = spec_from_mapping(spec.uncertainty, source=f"{source}: [uncertainty]" if source else "[uncertainty]")
+        uncertainty = spec_from_mapping(spec.uncertainty, source=source, prefix="uncertainty")
     scenario = Scenario(
         name=spec.name or name or "scenario", plant=plant, controller=controller, reference=reference,
         options=options, description=spec.description, source=source, baselines=baselines,
-        uncertainty=uncertainty,
+        uncertainty=uncertainty, default_reference="reference" not in data,
     )
     # validate the options now, not at run time
     from .simulate import _initial_state, _steps
 
     try:
+        _check_options(spec)
         _steps(spec.t_final, spec.dt, spec.control_period, spec.log_every)
         _initial_state(plant.dof, spec.eta0, spec.nu0, None)
     except ConfigError as exc:
         raise exc.located(source) from None
     return scenario
+
+
+#: Largest |entry| of an initial position (m, rad) / velocity (m/s, rad/s) and of a controller's tau_max (N, N m).
+MAX_POSITION = 1e9
+MAX_TAU = 1e13
+
+
+def _check_options(spec: _ScenarioFile) -> None:
+    """Times finite and > 0 with a countable number of steps; initial state and limits within sensible ranges."""
+    for key, limit in (("eta0", MAX_POSITION), ("nu0", MAX_VELOCITY), ("controller.tau_max", MAX_TAU)):
+        v = spec.controller.tau_max if key == "controller.tau_max" else getattr(spec, key)
+        if v is not None and any(abs(x) > limit for x in v):
+            raise ConfigError(f"|entries| must be <= {limit:g}, got {max(abs(x) for x in v):g}", key=key)
+    for key in ("dt", "t_final", "control_period"):
+        v = getattr(spec, key)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise ConfigError(f"must be a finite number > 0 s, got {v!r}", key=key)
+    for key in ("t_final", "control_period"):
+        v = getattr(spec, key)
+        if v is not None and not math.isfinite(v / spec.dt):
+            raise ConfigError(f"{v:g} s is more steps of dt = {spec.dt:g} s than can be counted", key=key)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

@@ -633,7 +633,7 @@ def simulate_ivp(
     x = _initial_state(n, eta0, nu0, z0)
 
     def control(t, x):
-        nu_d, nu_d_dot = reference.evaluate(t)
+        nu_d, nu_d_dot = reference.evaluate_numpy(t)  # the NumPy form, independent of the kernel
         return controller(x[:n], x[n : 2 * n], x[2 * n :], nu_d, nu_d_dot)
 
     def rhs(t, x, tau):
@@ -642,7 +642,7 @@ def simulate_ivp(
             raise _PitchSingularity
         if tau is None:  # continuous control
             tau = control(t, x).tau
-        return np.concatenate([J(eta) @ nu, plant.acceleration(eta, nu, tau), reference(t) - nu])
+        return np.concatenate([J(eta) @ nu, plant.acceleration(eta, nu, tau), reference.evaluate_numpy(t)[0] - nu])
 
     ts = np.arange(n_steps + 1) * dt
     xs = np.empty((n_steps + 1, 3 * n))
@@ -681,7 +681,7 @@ def simulate_ivp(
         taus[i], tau_cmds[i], Ls[i] = sig.tau, sig.tau_cmd, sig.lyapunov
     ts = ts[:rows]
     result = Result(
-        t=ts, eta=xs[:rows, :n], nu=xs[:rows, n : 2 * n], nu_d=reference(ts), tau=taus[:rows],
+        t=ts, eta=xs[:rows, :n], nu=xs[:rows, n : 2 * n], nu_d=reference.evaluate_numpy(ts)[0], tau=taus[:rows],
         tau_cmd=tau_cmds[:rows], z=xs[:rows, 2 * n :], lyapunov=Ls[:rows],
         metadata={"vehicle": plant.name, "controller": controller.name, "dt": dt, "t_final": t_final,
                   "integrator": "solve_ivp/DOP853", "zoh": zoh, "rtol": rtol, "atol": atol},

@@ -73,6 +73,10 @@ ALIASES = {"damping": ("linear_damping", "quadratic_damping")}
 ABSOLUTE = frozenset({"r_g", "r_b"})
 
 
+#: Largest width of a range: 10 = +-1000 % (relative) or 10 m (r_g, r_b); wider draws are no plant at all.
+MAX_WIDTH = 10.0
+
+
 @dataclass(frozen=True)
 class Range:
     """One uncertain parameter: half-width (``uniform``) or sigma (``normal``).
@@ -90,8 +94,10 @@ class Range:
 
     def __post_init__(self):
         w = self.width
-        if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w < 0:
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or w != w or w < 0:  # w != w: nan
             raise ConfigError(f"range must be a finite number >= 0, got {w!r}")
+        if w > MAX_WIDTH:
+            raise ConfigError(f"range must be <= {MAX_WIDTH:g} (1000 %, or {MAX_WIDTH:g} m for r_g, r_b), got {w!r}")
         object.__setattr__(self, "width", float(w))
         if self.distribution not in DISTRIBUTIONS:
             raise ConfigError(f"unknown distribution {self.distribution!r} (known: {', '.join(DISTRIBUTIONS)})")
@@ -219,6 +225,8 @@ class UncertaintySpec:
                 params[key] = _nan_to_none(np.where(nonzero, shown, np.nan).tolist())
         if not new:
             return nominal, params, "ok"
+        if "mass" in new and "buoyancy" not in new:
+            new["buoyancy"] = nominal.buoyancy  # B = rho g V does not follow the mass, even where B = W
         try:
             return nominal.replace(**new), params, "ok"
         except ConfigError as exc:
@@ -313,7 +321,7 @@ def parse_spec(text: str, *, source: str = "uncertainty SPEC") -> UncertaintySpe
     return _build(entries, source)
 
 
-def spec_from_mapping(table: dict, *, source: str = "[uncertainty]") -> UncertaintySpec:
+def spec_from_mapping(table: dict, *, source: str = "[uncertainty]", prefix: str | None = None) -> UncertaintySpec:
     """A SPEC from a TOML table: ``key = a``, ``key = { uniform = a }``, ``{ normal = s }`` or ``"a:dist"``.
 
     Parameters
@@ -322,7 +330,20 @@ def spec_from_mapping(table: dict, *, source: str = "[uncertainty]") -> Uncertai
         The parsed ``[uncertainty]`` table.
     source : str
         Where it came from, for the error messages.
+    prefix : str, optional
+        Dotted key of the table in its file (``"uncertainty"``), prefixed to the keys of the errors.
     """
+    if not isinstance(table, dict):
+        raise ConfigError("must be a table, e.g. [uncertainty] mass = 0.2", source=source, key=prefix)
+    try:
+        return _spec_from_mapping(table, source)
+    except ConfigError as exc:
+        if not prefix:
+            raise
+        raise ConfigError(exc.problem, source=exc.source, key=f"{prefix}.{exc.key}" if exc.key else prefix) from None
+
+
+def _spec_from_mapping(table: dict, source: str) -> UncertaintySpec:
     entries = []
     for key, v in table.items():
         if isinstance(v, str):
@@ -358,9 +379,7 @@ def spec_from_toml_data(data: dict, *, source: str) -> UncertaintySpec | None:
     table = data.get("uncertainty")
     if table is None:
         return None
-    if not isinstance(table, dict):
-        raise ConfigError("must be a table, e.g. [uncertainty] mass = 0.2", source=source, key="uncertainty")
-    return spec_from_mapping(table, source=source)
+    return spec_from_mapping(table, source=source, prefix="uncertainty")
 
 
 def load_spec(spec: str | Path | UncertaintySpec | None) -> UncertaintySpec:

@@ -17,6 +17,7 @@ horizontal plane: ``nu = [u, v, r]``, ``eta = [x, y, psi]`` and ``g = 0``.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,9 +44,18 @@ PLANAR = (0, 1, 5)
 
 _PSD_RTOL = 1e-12
 
+#: Physically sensible ranges (SI units), far outside any real vehicle but small enough that every
+#: derived quantity (M, M^-1, Upsilon, N, the forces of the model) stays finite and accurate.
+MASS_RANGE = (1e-6, 1e10)  # kg: a milligram micro-robot to 10 Mt (five times the largest ship)
+MAX_ENTRY = 1e15  # |entry| of inertia (kg m^2), added mass (kg, kg m, kg m^2) and damping matrices
+MAX_LENGTH = 1e4  # m, |coordinate| of r_g and r_b
+MAX_FORCE = 1e13  # N (N m), weight, buoyancy and tau_max
+MAX_COND = 1e12  # condition number of M: beyond it M^-1 has lost more than 12 of 16 digits
 
-def _fmt(a) -> str:
-    return np.array2string(np.asarray(a), precision=4, separator=", ", suppress_small=True)
+
+def _fmt(a, one_line: bool = False) -> str:
+    return np.array2string(np.asarray(a), precision=4, separator=", ", suppress_small=True,
+                           max_line_width=10**6 if one_line else 75)
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,8 +79,9 @@ class Vehicle:
         an n-vector is a diagonal; ``D_quad`` defaults to zero.
     r_g, r_b : ndarray, shape (3,)
         Centres of gravity and buoyancy in body axes (m), relative to the body origin.
-    weight, buoyancy : float
-        W = m g and B (N).
+    weight, buoyancy : float, optional
+        W and B (N). Omitted (None), ``W = m g`` and ``B = W`` (neutrally buoyant) are derived,
+        and :meth:`replace` and :meth:`scaled` derive them again from a new mass; given, they are kept.
     tau_max : ndarray, shape (n,), optional
         Actuator limits per axis (N, N m); ``None`` for unlimited.
     name, description : str
@@ -97,6 +108,10 @@ class Vehicle:
     M_inv: np.ndarray = field(init=False, repr=False)
     Upsilon: np.ndarray = field(init=False, repr=False)
     N: np.ndarray = field(init=False, repr=False)
+    #: True when W was derived as m g (``weight`` omitted), False when it was given
+    weight_derived: bool = field(init=False, repr=False)
+    #: True when B was derived as W (``buoyancy`` omitted), False when it was given
+    buoyancy_derived: bool = field(init=False, repr=False)
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731  (frozen dataclass)
@@ -106,11 +121,13 @@ class Vehicle:
         mass = _scalar(self.mass, "mass")
         if not mass > 0:
             raise ConfigError(f"must be > 0 kg, got {mass:g}", key="mass")
+        if not MASS_RANGE[0] <= mass <= MASS_RANGE[1]:
+            raise ConfigError(f"must be between {MASS_RANGE[0]:g} and {MASS_RANGE[1]:g} kg, got {mass:g}", key="mass")
         set_("mass", mass)
-        set_("r_g", _vector(self.r_g, 3, "r_g"))
-        set_("r_b", _vector(self.r_b, 3, "r_b"))
+        set_("r_g", _bounded(_vector(self.r_g, 3, "r_g"), MAX_LENGTH, "m", "r_g"))
+        set_("r_b", _bounded(_vector(self.r_b, 3, "r_b"), MAX_LENGTH, "m", "r_b"))
         if n == 6:
-            I_g = _square(self.inertia, 3, "inertia")
+            I_g = _bounded(_square(self.inertia, 3, "inertia"), MAX_ENTRY, "kg m^2", "inertia")
             _check_symmetric(I_g, "inertia")
             if np.linalg.eigvalsh(0.5 * (I_g + I_g.T))[0] <= 0:
                 raise ConfigError("inertia tensor I_g is not positive definite", key="inertia")
@@ -119,13 +136,14 @@ class Vehicle:
             I_z = _scalar(self.inertia, "inertia")
             if not I_z > 0:
                 raise ConfigError(f"yaw inertia must be > 0 kg m^2, got {I_z:g}", key="inertia")
+            _bounded(np.array(I_z), MAX_ENTRY, "kg m^2", "inertia")
             set_("inertia", I_z)
-        M_A = _square(self.added_mass, n, "added_mass")
+        M_A = _bounded(_square(self.added_mass, n, "added_mass"), MAX_ENTRY, "(SI)", "added_mass")
         set_("added_mass", M_A)
         if self.quadratic_damping is None:
             set_("quadratic_damping", np.zeros((n, n)))
         for key in ("linear_damping", "quadratic_damping"):
-            D = _square(getattr(self, key), n, key)
+            D = _bounded(_square(getattr(self, key), n, key), MAX_ENTRY, "(SI)", key)
             sym = 0.5 * (D + D.T)
             lam = np.linalg.eigvalsh(sym)[0]
             if lam < -_PSD_RTOL * max(1.0, np.max(np.abs(D))):
@@ -135,16 +153,20 @@ class Vehicle:
                     key=key,
                 )
             set_(key, D)
+        set_("weight_derived", self.weight is None)
+        set_("buoyancy_derived", self.buoyancy is None)
         weight = mass * GRAVITY if self.weight is None else _scalar(self.weight, "weight")
         buoyancy = weight if self.buoyancy is None else _scalar(self.buoyancy, "buoyancy")
-        if weight < 0 or buoyancy < 0:
-            raise ConfigError("must be >= 0 N", key="weight" if weight < 0 else "buoyancy")
+        for key, value in (("weight", weight), ("buoyancy", buoyancy)):
+            if value < 0:
+                raise ConfigError(f"must be >= 0 N, got {value:g}", key=key)
+            _bounded(np.array(value), MAX_FORCE, "N", key)
         set_("weight", weight)
         set_("buoyancy", buoyancy)
         if self.tau_max is not None:
-            tm = _vector(self.tau_max, n, "tau_max")
+            tm = _bounded(_vector(self.tau_max, n, "tau_max"), MAX_FORCE, "N, N m", "tau_max")
             if np.any(tm <= 0):
-                raise ConfigError(f"actuator limits must be > 0, got {_fmt(tm)}", key="tau_max")
+                raise ConfigError(f"actuator limits must be > 0, got {_fmt(tm, one_line=True)}", key="tau_max")
             set_("tau_max", tm)
 
         M_RB = rigid_body_inertia(mass, self.inertia, self.r_g, n)
@@ -157,6 +179,13 @@ class Vehicle:
         except DecompositionError as exc:
             culprit = "added_mass" if np.linalg.eigvalsh(M_RB)[0] > 0 else "inertia"
             raise ConfigError(f"inertia matrix M = M_RB + M_A: {exc}", key=culprit) from None
+        cond = np.linalg.cond(M)
+        if not cond <= MAX_COND:
+            culprit = "inertia" if not np.linalg.cond(M_RB) <= MAX_COND else "added_mass"
+            raise ConfigError(
+                f"inertia matrix M = M_RB + M_A is numerically singular (condition number {cond:.3g} > "
+                f"{MAX_COND:g}): the magnitudes of mass, inertia, r_g and added_mass are too far apart",
+                key=culprit)
         set_("Upsilon", Upsilon)
         set_("N", N)
         set_("M_inv", np.linalg.inv(M))
@@ -266,15 +295,53 @@ class Vehicle:
 
     # ----------------------------------------------------------------- variants
     def replace(self, **params) -> "Vehicle":
-        """A new, re-validated vehicle with some parameters replaced."""
+        """A new, re-validated vehicle with some parameters replaced.
+
+        A weight W derived as ``m g`` (``weight`` omitted when the vehicle was made) is derived
+        again from a new mass, and a buoyancy derived as ``B = W`` follows the weight; pass
+        ``weight=None`` / ``buoyancy=None`` to derive them. A given buoyancy is kept (it is
+        ``rho g V``, a property of the displaced volume). A given weight and a new mass without
+        a new weight is refused: say what W becomes.
+
+        Parameters
+        ----------
+        **params
+            Vehicle parameters (the fields of :class:`Vehicle`).
+
+        Raises
+        ------
+        ConfigError
+            An unknown parameter, an invalid vehicle, or a new mass with a given weight and no new weight.
+        """
         names = {f.name for f in dataclasses.fields(self) if f.init}
         unknown = sorted(set(params) - names)
         if unknown:
             raise ConfigError(f"unknown vehicle parameter(s): {', '.join(unknown)}")
+        params = dict(params)
+        if "weight" not in params:
+            if self.weight_derived:
+                params["weight"] = None  # W = m g with the (possibly new) mass
+            elif "mass" in params:
+                raise ConfigError(
+                    f"was given (W = {self.weight:g} N), so it does not follow a new mass: pass the new weight "
+                    "as well, e.g. scaled(mass=f, weight=f), or replace(mass=..., weight=None) for W = m g",
+                    key="weight")
+        if "buoyancy" not in params and self.buoyancy_derived:
+            params["buoyancy"] = None  # B = W: a neutrally buoyant vehicle stays neutrally buoyant
         return dataclasses.replace(self, **params)
 
     def scaled(self, **factors) -> "Vehicle":
-        """A new vehicle with parameters multiplied by factors, e.g. ``scaled(mass=0.5)``."""
+        """A new vehicle with parameters multiplied by factors, e.g. ``scaled(mass=0.5)``.
+
+        W and B follow the mass as in :meth:`replace`: a derived ``W = m g`` (and a derived
+        ``B = W``) follow, a given B is kept, a given W must be scaled explicitly.
+
+        Parameters
+        ----------
+        **factors
+            Finite factors > 0 for ``mass``, ``inertia``, ``added_mass``, ``linear_damping``,
+            ``quadratic_damping``, ``weight``, ``buoyancy``, ``r_g``, ``r_b``, ``tau_max``.
+        """
         allowed = {"mass", "inertia", "added_mass", "linear_damping", "quadratic_damping",
                    "weight", "buoyancy", "r_g", "r_b", "tau_max"}
         unknown = sorted(set(factors) - allowed)
@@ -283,18 +350,20 @@ class Vehicle:
                               key=unknown[0])
         new = {}
         for k, f in factors.items():
-            if not (isinstance(f, (int, float)) and np.isfinite(f) and f > 0):
+            if isinstance(f, bool) or not (isinstance(f, (int, float)) and np.isfinite(f) and f > 0):
                 raise ConfigError(f"scale factor must be a finite number > 0, got {f!r}", key=k)
             v = getattr(self, k)
             if v is None:
                 raise ConfigError("is not set on this vehicle, cannot scale it", key=k)
-            new[k] = np.asarray(v) * f if isinstance(v, np.ndarray) else v * f
-        return dataclasses.replace(self, **new)
+            with np.errstate(over="ignore"):  # an overflow becomes inf, which validation rejects
+                new[k] = np.asarray(v) * f if isinstance(v, np.ndarray) else v * f
+        return self.replace(**new)
 
     def summary(self) -> str:
         """Human-readable M, Upsilon, N and the validation verdict."""
         lines = [
-            f"{self.name}: {self.dof} DOF, m = {self.mass:g} kg, W = {self.weight:.6g} N, B = {self.buoyancy:.6g} N",
+            f"{self.name}: {self.dof} DOF, m = {self.mass:g} kg, W = {self.weight:.6g} N"
+            f"{' (m g)' if self.weight_derived else ''}, B = {self.buoyancy:.6g} N{' (= W)' if self.buoyancy_derived else ''}",
             f"  {self.description}" if self.description else "",
             "M = M_RB + M_A =",
             _fmt(self.M),
@@ -344,7 +413,10 @@ def coriolis_matrix(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
 def _scalar(x, key) -> float:
     if isinstance(x, bool) or not isinstance(x, (int, float, np.floating, np.integer)):
         raise ConfigError(f"must be a number, got {x!r}", key=key)
-    x = float(x)
+    try:
+        x = float(x)
+    except OverflowError:
+        x = math.inf
     if not np.isfinite(x):
         raise ConfigError(f"must be finite, got {x}", key=key)
     return x
@@ -353,10 +425,20 @@ def _scalar(x, key) -> float:
 def _array(x, key) -> np.ndarray:
     try:
         a = np.array(x, dtype=float)
+    except OverflowError:
+        raise ConfigError("has non-finite entries (an integer beyond the range of a float)", key=key) from None
     except (TypeError, ValueError):
         raise ConfigError("must be a number, a list of numbers or a list of rows of numbers", key=key) from None
     if not np.all(np.isfinite(a)):
         raise ConfigError("has non-finite entries (nan or inf)", key=key)
+    return a
+
+
+def _bounded(a: np.ndarray, limit: float, unit: str, key) -> np.ndarray:
+    """``a`` if every entry is within ``+-limit``, else a ConfigError naming ``key``."""
+    if a.size and np.max(np.abs(a)) > limit:
+        raise ConfigError(f"|entries| must be <= {limit:g} {unit}, got {np.max(np.abs(a)):g} "
+                          "(beyond any physical vehicle)", key=key)
     return a
 
 
