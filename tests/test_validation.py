@@ -696,3 +696,11 @@ def test_readme_documents_the_default_reference():
     readme = (Path(quasivel.__file__).parents[2] / "README.md").read_text()
     section = readme.split("## Your own scenario", 1)[1].split("\n## ", 1)[0]
     assert "[reference]" in section and "paper39" in section and "default" in section
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, "0.01"])
+def test_non_finite_control_period_override_is_a_config_error(value):
+    """Found by the fuzz's neighbour: round(nan / dt) was a ValueError from simulate._steps."""
+    with pytest.raises(ConfigError) as info:
+        quasivel.load_scenario("case3").simulate(t_final=0.1, control_period=value)
+    assert info.value.key == "control_period" and "finite" in str(info.value)

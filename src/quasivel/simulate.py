@@ -171,6 +171,8 @@ def _steps(t_final: float, dt: float, control_period: float | None, log_every: i
         raise ConfigError(f"t_final = {t_final:g} s is not a whole number of steps dt = {dt:g} s", key="t_final")
     hold = 1
     if control_period is not None:
+        if not (isinstance(control_period, (int, float)) and math.isfinite(control_period / dt)):
+            raise ConfigError(f"must be a finite number > 0 s, got {control_period!r}", key="control_period")
         hold = round(control_period / dt)
         if hold < 1 or abs(hold * dt - control_period) > 1e-9 * control_period:
             raise ConfigError(f"must be a whole multiple of dt = {dt:g} s, got {control_period!r}",
