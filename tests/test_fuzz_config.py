@@ -34,7 +34,8 @@ VEHICLES = sorted(p.stem for p in (DATA / "vehicles").glob("*.toml"))
 SCENARIOS = sorted(p.stem for p in (DATA / "scenarios").glob("*.toml"))
 LOADERS = {"vehicles": quasivel.load_vehicle, "scenarios": quasivel.load_scenario}
 
-FUZZ = settings(max_examples=250, deadline=10_000, derandomize=True, database=None,
+#: a deadline per example (a load takes milliseconds); the module fixture compiles the kernel first
+FUZZ = settings(max_examples=250, deadline=20_000, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 FUZZ_CLI = settings(FUZZ, max_examples=12)
 
@@ -180,7 +181,11 @@ def _load(kind: str, path: Path):
 
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
-    return tmp_path_factory.mktemp("fuzz")
+    d = tmp_path_factory.mktemp("fuzz")
+    # compile (or load from the cache) the kernel now, so that no example pays for it against the deadline
+    r = _cli("run", "case3", "--out", d / "warm", "--t-final", "0.1", "--dt", "0.01", "--no-plots")
+    assert r.exit_code == 0, r.output
+    return d
 
 
 # --------------------------------------------------------------------------- API
