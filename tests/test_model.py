@@ -122,6 +122,8 @@ def test_kernel_derivatives_match_numpy_model(name, seed):
     n = v.dof
     rng = np.random.default_rng(seed)
     x = rng.normal(size=3 * n) * 0.5
+    if n == 6:
+        x[4] = np.clip(x[4], -1.4, 1.4)  # pitch away from +-90 deg (test_kernel_reports_the_pitch_singularity)
     tau = rng.normal(size=n) * 10
     ref = qv.paper39(n)
     dx = np.empty(3 * n)
