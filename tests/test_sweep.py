@@ -62,6 +62,14 @@ def _digest(path) -> str:
     return hashlib.sha256(open(path, "rb").read()).hexdigest()
 
 
+@pytest.fixture
+def fresh_code_identity():
+    """The code identity as the files are now (see tests/test_sweep_faults.py)."""
+    from quasivel import sweep_store
+
+    sweep_store.code_identity.cache_clear()
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """An uninterrupted sweep in this process: the baseline every other path must reproduce."""
@@ -182,7 +190,7 @@ def test_interrupt_after_k_chunks_then_resume(reference, tmp_path, monkeypatch):
     _assert_same(reference, path)
 
 
-def test_sigkill_mid_sweep_then_resume(reference, tmp_path):
+def test_sigkill_mid_sweep_then_resume(reference, tmp_path, fresh_code_identity):
     path = tmp_path / "killed.sqlite"
     code = textwrap.dedent(f"""
         import time

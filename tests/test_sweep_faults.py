@@ -4,6 +4,7 @@ bounded planning memory, the WAL, resume identity (model, code, CPU), rows count
 Each fault test compares the file, bit for bit, with an undisturbed sweep in this process.
 """
 
+import atexit
 import os
 import shutil
 import signal
@@ -29,7 +30,10 @@ SCENARIO, N, SEED, DT, T_FINAL, CHUNK = "case2", 24, 11, 0.05, 4.0, 4
 LAWS = "gvc,slotine_li"
 SPEC = "mass=0.2,added_mass=0.3:normal,damping=0.5,r_g=0.05"
 #: Where a planted fault leaves its marker; set before any worker starts, so workers inherit it.
-KILL_DIR = Path(os.environ.setdefault("QUASIVEL_TEST_KILL_DIR", tempfile.mkdtemp(prefix="qv-kill-")))
+if "QUASIVEL_TEST_KILL_DIR" not in os.environ:  # the test process (workers inherit the variable)
+    os.environ["QUASIVEL_TEST_KILL_DIR"] = tempfile.mkdtemp(prefix="qv-kill-")
+    atexit.register(shutil.rmtree, os.environ["QUASIVEL_TEST_KILL_DIR"], ignore_errors=True)
+KILL_DIR = Path(os.environ["QUASIVEL_TEST_KILL_DIR"])
 KILL_AT = 12  # the chunk starting at this sample kills its worker once
 _REAL_CHUNK = sw._run_chunk
 
@@ -128,14 +132,31 @@ def reference(tmp_path_factory):
     return path
 
 
+@pytest.fixture
+def fresh_code_identity():
+    """For a test that resumes, in this process, a file another process wrote: the code identity as the
+    files are now, not when this process first asked.
+
+    It is cached per process (the code a process loaded); in a tree edited while the tests
+    run, a subprocess started minutes later would otherwise see other code and be refused.
+    """
+    store.code_identity.cache_clear()
+
+
 @pytest.fixture(scope="module")
-def client():
+def cluster_client():
     """One real LocalCluster for the module: worker processes (nannies), 2 workers x 1 thread."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   worker_dashboard_address=None) as cluster, \
             distributed.Client(cluster, set_as_default=False) as c:
         yield c
+
+
+@pytest.fixture
+def client(cluster_client, fresh_code_identity):
+    cluster_client.run(store.code_identity.cache_clear)  # and on the workers
+    return cluster_client
 
 
 # ----------------------------------------------------------------------------- memory of the plan
@@ -310,7 +331,7 @@ def test_two_cli_sweeps_started_at_once(reference, tmp_path):
     _assert_same(reference, path)
 
 
-def test_sigterm_stops_a_cli_sweep_cleanly(reference, tmp_path):
+def test_sigterm_stops_a_cli_sweep_cleanly(reference, tmp_path, fresh_code_identity):
     path = tmp_path / "term.sqlite"
     code = textwrap.dedent(f"""
         import time
