@@ -106,6 +106,12 @@ def dask_chunk_killing_its_worker(ctx, samples):
     return _REAL_DASK(ctx, samples)
 
 
+def dask_chunk_always_killing(ctx, samples):
+    if samples[0] == KILL_AT:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return _REAL_DASK(ctx, samples)
+
+
 def numba_threads_in_a_chunk_thread():
     """What a chunk on this worker runs with: the cap applied as _run_chunk applies it."""
     import numba
@@ -267,6 +273,17 @@ def test_dask_worker_killed_mid_sweep_chunk_is_rerun(reference, tmp_path, client
     _assert_same(reference, path)
     client.wait_for_workers(2, timeout=120)  # the nanny restarted it, with the thread cap
     assert all(cap is not None for cap, _, _ in client.run(numba_threads_in_a_chunk_thread).values())
+
+
+def test_a_chunk_that_kills_every_dask_worker_ends_the_sweep_with_one_line(tmp_path, client, monkeypatch):
+    monkeypatch.setattr(sweep_dask, "_chunk_on_worker", dask_chunk_always_killing)
+    path = tmp_path / "dask-doomed.sqlite"
+    with pytest.raises(qv.QuasivelError) as e:
+        _sweep(path, cluster=client)
+    msg = str(e.value)
+    assert f"samples {KILL_AT}..{KILL_AT + CHUNK - 1} killed its Dask worker" in msg and "\n" not in msg
+    assert 0 < _rows(path) < 2 * N and _rows(path) % (2 * CHUNK) == 0
+    client.wait_for_workers(2, timeout=120)
 
 
 def test_dask_workers_with_other_code_are_refused(tmp_path, client, monkeypatch):
