@@ -183,14 +183,16 @@ def test_a_given_weight_does_not_silently_survive_a_new_mass():
     assert v.scaled(added_mass=1.1).weight == 2400.0  # no new mass: W is kept
 
 
-def test_uncertainty_draw_of_mass_keeps_the_buoyancy_even_where_it_is_derived():
-    """The `mass` range changes m and W by one factor and never B (docs/sweeps.md)."""
+def test_uncertainty_draw_of_mass_moves_a_derived_buoyancy_as_scaled_does():
+    """The `mass` range changes m and W by one factor; a derived B = W follows W as in Vehicle.scaled
+    (docs/sweeps.md; issue 11: the case-2 box keeps the airship neutrally buoyant)."""
     from quasivel.uncertainty import Range, UncertaintySpec
 
     v = qv.load_vehicle("airship_as500")
     p, params, status = UncertaintySpec(mass=Range(0.3)).sample(v, np.random.default_rng(3))
     assert status == "ok" and params["mass"] != 1.0
-    assert p.weight == pytest.approx(v.weight * params["mass"]) and p.buoyancy == v.buoyancy
+    assert p.weight == pytest.approx(v.weight * params["mass"]) and p.buoyancy == p.weight
+    assert p.buoyancy == pytest.approx(v.scaled(mass=params["mass"]).buoyancy)
 
 
 def test_readme_batch_example_plants_have_weight_m_g():

@@ -11,6 +11,7 @@ from .controllers import CONTROLLERS, GVCController, RealTimeLaw, SlotineLiContr
 from .decomposition import decompose
 from .errors import ArgumentError, ConfigError, DecompositionError, GainError, QuasivelError, SimulationError
 from .references import VelocityReference, constant, paper39, piecewise_linear, sinusoids
+from .robust import robust_bound
 from .scenarios import Scenario, builtin_scenarios, load_scenario
 from .simulate import Result, simulate, simulate_closed_loop, simulate_ivp
 from .vehicle import Vehicle, builtin_vehicles, load_vehicle
@@ -42,6 +43,7 @@ __all__ = [
     "load_vehicle",
     "paper39",
     "piecewise_linear",
+    "robust_bound",
     "simulate",
     "simulate_batch",
     "simulate_closed_loop",

@@ -1,7 +1,8 @@
 """Monte Carlo robustness sweeps: many perturbed plants, one resumable SQLite file.
 
 :func:`run_sweep` draws ``samples`` plants from an
-:class:`~quasivel.uncertainty.UncertaintySpec` around a scenario's plant, runs
+:class:`~quasivel.uncertainty.UncertaintySpec` around a scenario's plant (or, with
+``around = "model"``, around its controller's model), runs
 each under one or more controllers that keep the scenario's model (law (34) of
 Herman & Adamski 2017, with ``M_hat`` the nominal M), and writes one row per run
 (sample, controller) to a SQLite file. Chunks of samples go through
@@ -20,6 +21,7 @@ and the samples are planned lazily, chunk by chunk: memory does not grow with
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import multiprocessing
@@ -149,7 +151,8 @@ def _finite(x) -> float | None:
 
 
 def _draw(ctx: _Context, sample: int):
-    return ctx.spec.sample(ctx.scenario.plant, np.random.default_rng([ctx.seed, sample]))
+    nominal = ctx.spec.nominal(ctx.scenario)  # the scenario's plant, or its controller's model (around = "model")
+    return ctx.spec.sample(nominal, np.random.default_rng([ctx.seed, sample]))
 
 
 def _stop_reason(res, b: int) -> str | None:
@@ -358,13 +361,15 @@ def run_sweep(
     chunk_size: int = 64,
     progress: bool = True,
     controllers: Sequence[str] | str | None = None,
+    around: str | None = None,
 ) -> SweepSummary:
     """Run (or resume) a Monte Carlo sweep into a SQLite file.
 
     Parameters
     ----------
     scenario : Scenario, str or Path
-        Its plant is the nominal plant of the draws; its controller (or each of
+        Its plant is the nominal plant of the draws (its controller's model with
+        ``around = "model"``); its controller (or each of
         ``controllers``) keeps its own model. A scenario file may hold an
         ``[uncertainty]`` table, used when ``spec`` is None.
     samples : int
@@ -391,6 +396,9 @@ def run_sweep(
     controllers : sequence of str or str, optional
         Law names (``"gvc,slotine_li"``); each sample runs under every one. Default:
         the scenario's law.
+    around : {"plant", "model"}, optional
+        Draw the plants around the scenario's plant or around its controller's model
+        (the hats of (34)); overrides the SPEC's ``around``, whose default is the plant.
 
     Returns
     -------
@@ -419,6 +427,11 @@ def run_sweep(
     if not isinstance(scenario, Scenario):
         scenario, embedded = load_sweep_scenario(scenario)
     spec = load_spec(spec if spec is not None else embedded)
+    if around is not None and around not in ("plant", "model"):
+        raise ConfigError(f"must be plant or model, got {around!r}", key="around")
+    spec = spec.with_around(around)
+    if spec.around == "plant":  # the default, stored as before: a file of an older sweep still resumes
+        spec = dataclasses.replace(spec, around=None)
     dt = float(scenario.options["dt"] if dt is None else dt)
     t_final = float(scenario.options["t_final"] if t_final is None else t_final)
     _steps(t_final, dt, scenario.options.get("control_period"), 1)

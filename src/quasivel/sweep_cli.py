@@ -75,11 +75,14 @@ class _Count(click.ParamType):
               help="Local worker processes.")
 @click.option("--cluster", metavar="tcp://HOST:PORT", help="Dask scheduler to send the chunks to.")
 @click.option("--controllers", metavar="a,b", help="Run every sample under each of these laws (scenario gains).")
+@click.option("--around", type=click.Choice(["plant", "model"]),
+              help="Draw the plants around the scenario's plant or its controller's model "
+                   "(default: the SPEC's 'around', else the plant).")
 @click.option("--chunk-size", type=click.IntRange(min=1), default=64, show_default=True,
               help="Samples per work item and per database transaction.")
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="SQLite file, created or resumed.")
-def sweep(scenario, samples, seed, spec, dt, t_final, workers, cluster, controllers, chunk_size, out):
+def sweep(scenario, samples, seed, spec, dt, t_final, workers, cluster, controllers, around, chunk_size, out):
     """Monte Carlo sweep of SCENARIO over uncertain plant parameters, into a SQLite file.
 
     Running the same command again resumes: finished runs are skipped, a larger
@@ -98,7 +101,8 @@ def sweep(scenario, samples, seed, spec, dt, t_final, workers, cluster, controll
         previous = None
     try:
         s = run_sweep(scenario, samples, seed, spec, out, dt=dt, t_final=t_final, workers=workers,
-                      cluster=cluster, chunk_size=chunk_size, progress=True, controllers=controllers)
+                      cluster=cluster, chunk_size=chunk_size, progress=True, controllers=controllers,
+                      around=around)
     except KeyboardInterrupt:
         click.echo(f"quasivel: interrupted; finished chunks are saved in {out}; run the same command to resume",
                    err=True)

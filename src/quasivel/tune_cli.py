@@ -23,7 +23,7 @@ from . import _config
 from .errors import ConfigError
 from .tune import DEFAULT_GROUPS, SPREAD, TuneResult
 
-__all__ = ["check_output_path", "tune", "write_tuned_scenario"]
+__all__ = ["check_output_path", "portable_vehicle", "tune", "write_tuned_scenario"]
 
 
 # ----------------------------------------------------------------------------- the command
@@ -136,6 +136,21 @@ def _portable(value: str, here: Path, out_dir: Path) -> str:
     except ValueError:  # another drive
         return target.as_posix()
     return rel.as_posix() if (rel.suffix == ".toml" or rel.parent != Path(".")) else target.as_posix()
+
+
+def portable_vehicle(value: str, here: Path, out_dir: Path) -> str:
+    """A scenario's ``vehicle`` (or ``[controller] model``) rewritten for a file written to ``out_dir``.
+
+    Parameters
+    ----------
+    value : str
+        A built-in name or a path, as written in the scenario file.
+    here : Path
+        The folder of that scenario file.
+    out_dir : Path
+        The folder of the new file.
+    """
+    return _portable(value, here, out_dir)
 
 
 def _edited(text: str, root: dict, controller: dict, drop: set, notes: dict) -> str:
