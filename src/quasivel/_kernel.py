@@ -388,9 +388,11 @@ def advance(x, i0, i1, n_steps, t0, dt, hold, log_every, p, c, T, tau_cmd, tau, 
         t = t0 + i * dt
         if i % hold == 0:
             Lbox[0] = law_n(x, T, row, c, tau_cmd, tau, w, a, cs, hold * dt, n)
-            st = out_of_bounds(tau_cmd, lim, m, info, m, n)
-            if st != OK:
-                status = st
+            inside = True
+            for j in range(n):
+                inside &= abs(tau_cmd[j]) <= lim[m + j]
+            if not inside:
+                status = out_of_bounds(tau_cmd, lim, m, info, m, n)
                 step = i
                 break
         if log_every > 0 and (i % log_every == 0 or i == n_steps):
