@@ -25,11 +25,11 @@ from helpers import builtin_dict, diverging_scenario, write
 from quasivel.cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-HEADER_6DOF = "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,u_d,v_d,w_d,p_d,q_d,r_d,X,Y,Z,K,M,N,L"
-HEADER_3DOF = "t,x,y,psi,u,v,r,u_d,v_d,r_d,X,Y,N,L"
+HEADER_6DOF = "t,x,y,z,phi,theta,psi,u,v,w,p,q,r,u_d,v_d,w_d,p_d,q_d,r_d,X,Y,Z,K,M,N,L,K1,K2,K3,K4,K5,K6"
+HEADER_3DOF = "t,x,y,psi,u,v,r,u_d,v_d,r_d,X,Y,N,L,K1,K2,K3"
 AXIS_KEYS = ("iae", "rms_last_10s", "max_abs_error_after_5s", "max_abs_error_after_10s",
              "max_abs_error_after_20s", "max_abs_error_after_30s", "max_abs_tau", "saturated_fraction")
-FIGURES = ("desired_velocities.png", "velocity_errors.png", "control.png")
+FIGURES = ("desired_velocities.png", "velocity_errors.png", "control.png", "quasi_velocity_energy.png")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -248,7 +248,7 @@ def test_run_case3_end_to_end(tmp_path):
         for k in AXIS_KEYS:
             assert isinstance(axis[k], float), k
     assert isinstance(s["final_lyapunov"], float) and s["final_lyapunov"] >= 0.0
-    assert s["final_lyapunov"] == pytest.approx(data[-1, -1], rel=1e-12)
+    assert s["final_lyapunov"] == pytest.approx(data[-1, header.index("L")], rel=1e-12)
     assert s["axes"]["u"]["max_abs_tau"] == pytest.approx(np.max(np.abs(data[:, header.index("X")])), rel=1e-12)
     for name in FIGURES:
         blob = (out / name).read_bytes()
@@ -269,7 +269,7 @@ def test_run_three_dof_scenario(tmp_path):
     assert r.exit_code == 0, r.output
     assert (out / "trajectory.csv").read_text().splitlines()[0] == HEADER_3DOF
     header, data = read_csv(out / "trajectory.csv")
-    assert data.shape == (201, 14)
+    assert data.shape == (201, 17)
     s = json.loads((out / "summary.json").read_text())
     assert list(s["axes"]) == ["u", "v", "r"]
     assert not any((out / f).exists() for f in FIGURES)  # --no-plots

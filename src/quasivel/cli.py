@@ -59,7 +59,8 @@ def run(scenario, out, dt, t_final, log_every, no_plots):
     """Simulate SCENARIO (a built-in name such as case3, or a TOML file).
 
     Writes OUT/trajectory.csv, OUT/summary.json and the figures
-    desired_velocities.png, velocity_errors.png, control.png.
+    desired_velocities.png, velocity_errors.png, control.png and
+    quasi_velocity_energy.png (K_i = 1/2 N_i xi_i^2, also columns K1..Kn of the CSV).
     """
     from .report import write_run
     from .scenarios import load_scenario
@@ -85,7 +86,7 @@ def paper(out, dt, t_final, log_every, no_plots):
     """Reproduce Cases 1-3 of the paper into OUT/case1..3 and write OUT/report.md.
 
     By default the claims of report.md and summary.json use every RK4 step, and
-    each trajectory.csv keeps one sample per 10 ms (about 8 MB instead of 82 MB
+    each trajectory.csv keeps one sample per 10 ms (about 10 MB instead of 104 MB
     for the three cases); --log-every 1 writes every step. A case that diverges
     keeps its partial CSV, is marked diverged in report.md with its claims "not
     checked", and the command exits with code 3 after writing the report.
@@ -163,10 +164,18 @@ def vehicles():
 @main.command()
 @click.argument("vehicle")
 def show(vehicle):
-    """Print M, Upsilon, N and the validation verdict of VEHICLE (a name or a TOML file)."""
+    """Print M, Upsilon, N and the validation verdict of VEHICLE (a name or a TOML file).
+
+    Then which entries of Upsilon vanish and why (Sec. 3.3 of the paper), traced to the
+    rigid-body terms of r_g and I_g and to the added mass, and the count of coupling terms
+    the law keeps.
+    """
+    from .structure import format_structure, upsilon_structure
     from .vehicle import load_vehicle
 
-    click.echo(load_vehicle(vehicle).summary())
+    v = load_vehicle(vehicle)
+    click.echo(v.summary())
+    click.echo(format_structure(upsilon_structure(v)))
 
 
 @main.command()

@@ -2,7 +2,8 @@
 
 Each figure has two panels, a) linear and b) angular quantities:
 ``desired_velocities.png`` (Fig. 3), ``velocity_errors.png`` (Figs. 4, 6, 8) and
-``control.png`` (Figs. 5, 7, 9).
+``control.png`` (Figs. 5, 7, 9); ``quasi_velocity_energy.png`` shows the kinetic energy
+``K_i = 1/2 N_i xi_i^2`` carried by each quasi-velocity (Sec. 3.3 point 2).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["plot_desired", "plot_errors", "plot_control", "save_figures"]
+__all__ = ["plot_desired", "plot_errors", "plot_control", "plot_quasi_velocity_energy", "save_figures"]
 
 _TAU_NAMES = {6: ("f_x", "f_y", "f_z", "T_x", "T_y", "T_z"), 3: ("f_x", "f_y", "T_z")}
 
@@ -82,20 +83,59 @@ def plot_control(result):
     return _two_panels(result, result.tau, _TAU_NAMES[result.dof], ("[N]", "[N m]"), "applied forces / torques")
 
 
+def plot_quasi_velocity_energy(result):
+    """Kinetic energy carried by each quasi-velocity, ``K_i = 1/2 N_i xi_i^2`` (Sec. 3.3 point 2).
+
+    Panels a) and b) split the quasi-velocities ``xi = Upsilon^-1 nu`` (3) of the linear and angular
+    axes; panel c) is their sum, the plant's kinetic energy ``1/2 nu^T M nu``.
+
+    Parameters
+    ----------
+    result : Result
+        A logged run (:func:`quasivel.simulate`) with the plant's decomposition in its metadata.
+    """
+    K = result.quasi_velocity_energy
+    lin, ang = _split(result.dof)
+    step = max(1, len(result.t) // MAX_POINTS)
+    t, K = result.t[::step], K[::step]
+    fig = Figure(figsize=(7.5, 7.5))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 1, sharex=True)
+    fig.subplots_adjust(left=0.11, right=0.97, top=0.93, bottom=0.07, hspace=0.3)
+    for ax, idx, tag, what in zip(axes, (lin, ang), ("a)", "b)"), ("linear", "angular")):
+        for i in idx:
+            ax.plot(t, K[:, i], label=f"K{i + 1} (ξ_{result.labels[i]})", lw=1.2)
+        ax.legend(loc="upper right", ncol=len(idx), fontsize=9)
+        ax.set_title(f"{tag} K_i = ½ N_i ξ_i², quasi-velocities of the {what} axes", loc="left", fontsize=10)
+    axes[2].plot(t, K.sum(axis=1), color="k", lw=1.2, label="Σ K_i")
+    axes[2].set_title("c) kinetic energy Σ K_i = ½ νᵀ M ν", loc="left", fontsize=10)
+    for ax in axes:
+        ax.set_ylabel("[J]")
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    scen = result.metadata.get("scenario") or result.metadata.get("vehicle", "")
+    fig.suptitle(f"{scen}: {result.metadata.get('controller', '')}, dt = {result.metadata.get('dt')} s", fontsize=10)
+    return fig
+
+
 def save_figures(result, out_dir) -> list[Path]:
-    """Write the three figures as PNG files into ``out_dir``; returns their paths.
+    """Write the figures as PNG files into ``out_dir``; returns their paths.
 
     Parameters
     ----------
     result : Result
         A logged run (:func:`quasivel.simulate`).
     out_dir : str or Path
-        Folder of ``desired_velocities.png``, ``velocity_errors.png`` and ``control.png`` (created).
+        Folder of ``desired_velocities.png``, ``velocity_errors.png``, ``control.png`` and, when
+        the result records the plant's decomposition (every run of quasivel does),
+        ``quasi_velocity_energy.png`` (created).
     """
     out = Path(out_dir)
     paths = []
-    for name, fn in (("desired_velocities", plot_desired), ("velocity_errors", plot_errors),
-                     ("control", plot_control)):
+    figures = [("desired_velocities", plot_desired), ("velocity_errors", plot_errors), ("control", plot_control)]
+    if result.has_plant_decomposition:
+        figures.append(("quasi_velocity_energy", plot_quasi_velocity_energy))
+    for name, fn in figures:
         fig = fn(result)
         p = out / f"{name}.png"
         fig.savefig(p, dpi=110)

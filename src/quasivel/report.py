@@ -86,7 +86,8 @@ def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int
     out_dir : str or Path
         Output directory (created).
     plots : bool
-        Write the three PNG figures.
+        Write the PNG figures of :func:`quasivel.plots.save_figures` (the paper's three and
+        ``quasi_velocity_energy.png``).
     csv_every : int
         Write every k-th logged sample (and the last) to ``trajectory.csv``.
     **overrides

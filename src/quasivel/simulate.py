@@ -19,10 +19,11 @@ from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.linalg import solve_triangular
 
 from . import _kernel
 from .controllers.base import LawController
-from .errors import ConfigError, SimulationError
+from .errors import ArgumentError, ConfigError, SimulationError
 from .kinematics import PITCH_SINGULARITY_MARGIN, J
 from .references import VelocityReference
 from .vehicle import DOF_LABELS, Vehicle
@@ -64,7 +65,9 @@ class Result:
     lyapunov : ndarray, shape (K,)
         L of (20)/(30) with the controller's model (J).
     metadata : dict
-        Scenario, vehicle, controller, gains, dt and the like.
+        Scenario, vehicle, controller, gains, dt and the like; a run of :func:`simulate_closed_loop`
+        or :func:`simulate_ivp` also records the plant's decomposition (3), ``"plant_Upsilon"`` (n x n)
+        and ``"plant_N"`` (n), from which :attr:`quasi_velocity_energy` is computed.
     """
 
     t: np.ndarray
@@ -91,8 +94,39 @@ class Result:
         """Velocity error ``nu~ = nu_d - nu`` (the paper's Delta nu)."""
         return self.nu_d - self.nu
 
+    @property
+    def has_plant_decomposition(self) -> bool:
+        """Whether ``metadata`` holds the plant's ``Upsilon`` and ``N`` (every run of quasivel does)."""
+        return "plant_Upsilon" in self.metadata and "plant_N" in self.metadata
+
+    @property
+    def quasi_velocity_energy(self) -> np.ndarray:
+        """``K_i = 1/2 N_i xi_i^2`` with ``xi = Upsilon^-1 nu`` (3), shape (K, n) (J).
+
+        The kinetic energy carried by each quasi-velocity (Sec. 3.3 point 2 of Herman &
+        Adamski 2017), with the PLANT's decomposition ``M = Upsilon^-T N Upsilon^-1``; each row
+        sums to the kinetic energy ``1/2 nu^T M nu`` of the plant. Computed from the logged
+        ``nu``, so exact at the logged samples.
+
+        Raises
+        ------
+        ArgumentError
+            If ``metadata`` lacks ``"plant_Upsilon"`` or ``"plant_N"`` (a Result built by hand).
+        """
+        if not self.has_plant_decomposition:
+            raise ArgumentError("Result.quasi_velocity_energy: metadata has no 'plant_Upsilon' and 'plant_N' "
+                                "(the plant's decomposition (3)); simulate() records them")
+        Upsilon = np.asarray(self.metadata["plant_Upsilon"], dtype=float)
+        N = np.asarray(self.metadata["plant_N"], dtype=float)
+        xi = solve_triangular(Upsilon, self.nu.T, lower=False, unit_diagonal=True).T
+        return 0.5 * N * xi * xi
+
     def columns(self) -> dict[str, np.ndarray]:
-        """The trajectory as named columns, in the order of ``trajectory.csv``."""
+        """The trajectory as named columns, in the order of ``trajectory.csv``.
+
+        ``t``, ``eta``, ``nu``, ``nu_d``, applied ``tau``, ``L``, then ``K1..Kn``
+        (:attr:`quasi_velocity_energy`) when the plant's decomposition is recorded.
+        """
         n = self.dof
         cols = {"t": self.t}
         for i, k in enumerate(_ETA_LABELS[n]):
@@ -104,10 +138,14 @@ class Result:
         for i, k in enumerate(_TAU_LABELS[n]):
             cols[k] = self.tau[:, i]
         cols["L"] = self.lyapunov
+        if self.has_plant_decomposition:
+            K = self.quasi_velocity_energy
+            for i in range(n):
+                cols[f"K{i + 1}"] = K[:, i]
         return cols
 
     def to_csv(self, path) -> Path:
-        """Write the trajectory (header ``t,x,...,L``; tau applied) to a CSV file.
+        """Write the trajectory (header ``t,x,...,L,K1,...,Kn``; tau applied) to a CSV file.
 
         Numbers are written in their shortest round-trip form (reading them back
         gives the same doubles), by Apache Arrow's C++ CSV writer.
@@ -155,6 +193,17 @@ class Result:
         """
         arrays = {a: getattr(self, a)[:k] for a in ("t", "eta", "nu", "nu_d", "tau", "tau_cmd", "z", "lyapunov")}
         return Result(**arrays, metadata={**self.metadata, "truncated_at_sample": k})
+
+
+def _plant_decomposition_metadata(plant: Vehicle) -> dict:
+    """``{"plant_Upsilon": ..., "plant_N": ...}``, the plant's decomposition (3) as lists, for ``Result.metadata``.
+
+    Parameters
+    ----------
+    plant : Vehicle
+        The simulated vehicle.
+    """
+    return {"plant_Upsilon": plant.Upsilon.tolist(), "plant_N": plant.N.tolist()}
 
 
 # ----------------------------------------------------------------------------- options
@@ -543,6 +592,7 @@ def simulate_closed_loop(
         "control_period": hold * dt,
         "log_every": log_every,
         "integrator": "rk4",
+        **_plant_decomposition_metadata(plant),
         **(metadata or {}),
     }
     log = log[:k]
@@ -686,7 +736,8 @@ def simulate_ivp(
         t=ts, eta=xs[:rows, :n], nu=xs[:rows, n : 2 * n], nu_d=reference.evaluate_numpy(ts)[0], tau=taus[:rows],
         tau_cmd=tau_cmds[:rows], z=xs[:rows, 2 * n :], lyapunov=Ls[:rows],
         metadata={"vehicle": plant.name, "controller": controller.name, "dt": dt, "t_final": t_final,
-                  "integrator": "solve_ivp/DOP853", "zoh": zoh, "rtol": rtol, "atol": atol},
+                  "integrator": "solve_ivp/DOP853", "zoh": zoh, "rtol": rtol, "atol": atol,
+                  **_plant_decomposition_metadata(plant)},
     )
     if stop is None:
         return result
