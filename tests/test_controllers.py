@@ -138,8 +138,8 @@ def test_every_gain_of_every_controller_must_be_real_numbers(kind, bad, why):
     good = {g: [1.0] * v.dof for g in names}
     assert isinstance(cls(v, **good, tau_max=[5.0] * 3), cls)
     for gain in (*names, "tau_max"):
-        if bad is None and gain in ("K_D", "tau_max"):
-            continue  # None means "no derivative" / "no limits" there
+        if bad is None and gain in ("K_D", "tau_max", "beta", "boundary_layer"):
+            continue  # None means "no derivative" / "no limits" / "no robust term" / "the sign" there
         kw = {**good, "tau_max": [5.0] * 3, gain: bad}
         with pytest.raises(qv.GainError, match=rf"\b{gain}\b.*{why}"):
             cls(v, **kw)

@@ -10,9 +10,13 @@ Data layout (n = 3 or 6 degrees of freedom; every block row-major):
 * plant ``p = [M, M^-1, D_lin, D_quad (n x n each), W, B, r_g (3), r_b (3)]``
   (:func:`plant_size`);
 * law ``c = [M, D_lin, D_quad, K_D (n x n each), W, B, r_g, r_b, k_I (n), Lambda (n),
-  tau_max (n), kind, g1 (n), g2 (n), g3 (n)]`` (:func:`law_size`): the controller's own
-  model (the hats of (34)), ``K_D = Upsilon^-T k_D Upsilon^-1`` of (27) (``k_D`` itself
-  for (38)), and for the baselines their kind and extra gains (see :func:`law_n`);
+  tau_max (n), kind, g1 (n), g2 (n), g3 (n), robust, beta (n), phi (n), Upsilon^-1 (n x n)]``
+  (:func:`law_size`): the controller's own model (the hats of (34)),
+  ``K_D = Upsilon^-T k_D Upsilon^-1`` of (27) (``k_D`` itself for (38)), for the baselines
+  their kind and extra gains (see :func:`law_n`); ``robust = 1`` switches on the term
+  ``beta sat(s_xi / phi)`` of (37) (0: skipped, the law is (13) to the bit), and
+  ``Upsilon^-1`` of the controller's model (I for the laws without one) gives
+  ``s_xi = Upsilon^-1 s`` (:func:`sliding_xi`);
 * controller state ``cs = [gate (n), e_prev (n), started]``: the integrator gate
   (1, or 0 while a PID's anti-windup holds z) and a PID's memory;
 * stopping rule ``lim = [bound on |x| (3n), bound on |tau_cmd| (n), cos_min]``
@@ -41,6 +45,8 @@ import numba as nb
 import numpy as np
 
 from .kinematics import PITCH_SINGULARITY_MARGIN
+from ._kernel_metrics import (AFTER, AXIS_METRICS, FLAGS, SCALAR_METRICS, accumulate,  # noqa: F401
+                              finish_metrics, inline, metrics_size)
 
 RefArrays = namedtuple("RefArrays", "offset terms times values")
 
@@ -51,13 +57,9 @@ OK, NONFINITE, SINGULAR, BOUND = 0, 1, 2, 3
 #: Steps per block of the tabulated reference.
 BLOCK = 1024
 
-# Floating-point reassociation lets LLVM interleave the short dot products; no
-# assumption about nan/inf is made, so the non-finite checks stay exact.
-_FLAGS = dict(nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+_FLAGS = FLAGS
 #: entry points, compiled once and cached on disk across processes
 jit = nb.njit(cache=True, **_FLAGS)
-#: building blocks, inlined into their callers so that the size n is a constant there
-inline = nb.njit(inline="always", **_FLAGS)
 
 
 def plant_size(n: int) -> int:
@@ -65,7 +67,7 @@ def plant_size(n: int) -> int:
 
 
 def law_size(n: int) -> int:
-    return 4 * n * n + 8 + 6 * n + 1
+    return 5 * n * n + 8 + 8 * n + 2
 
 
 def bounds_size(n: int) -> int:
@@ -221,6 +223,19 @@ def derivatives_n(x, tau, T, row, p, dx, do, a, rhs, cs, cos_min, n):
 
 # ----------------------------------------------------------------------------- control law
 @inline
+def law_layout(n):
+    """Offsets into the law array ``c`` (module docstring), in its order:
+    ``K_D, [W, B, r_g, r_b], k_I, Lambda, tau_max, kind, g1, g2, g3, robust, beta, phi, Upsilon^-1``
+    (M, D_lin and D_quad are at 0, n^2 and 2 n^2)."""
+    nn = n * n
+    KI = 4 * nn + 8
+    KIND = KI + 3 * n
+    ROB = KIND + 1 + 3 * n
+    return (3 * nn, 4 * nn, KI, KI + n, KI + 2 * n, KIND, KIND + 1, KIND + 1 + n, KIND + 1 + 2 * n,
+            ROB, ROB + 1, ROB + 1 + n, ROB + 1 + 2 * n)
+
+
+@inline
 def law_n(x, T, row, c, tau_cmd, tau, w, a, cs, h, n):
     """One evaluation of the control law packed in ``c``; returns its quadratic L.
 
@@ -234,15 +249,16 @@ def law_n(x, T, row, c, tau_cmd, tau, w, a, cs, h, n):
       ``g1 (nu~ - nu~_prev) / h``; anti-windup (g2 = 1) closes the gate ``cs[:n]`` of an axis
       while it saturates in the direction of its error.
 
+    With ``robust = 1`` (any kind; set for LAW28 with a ``beta > 0``) the robust term of (37),
+    ``Upsilon^-T (beta o sat(Upsilon^-1 s / phi))``, is added (``phi = 0``: the sign, sgn(0) = 0).
+
     ``tau`` is tau_cmd clipped to ``+-tau_max``; ``L = 1/2 s^T M s + 1/2 z^T (g3 z)`` is (30)
     for LAW28 (g3 = k_I). ``w`` (3n) and ``a`` (n) are scratch; ``h`` is the control period.
     """
     nn = n * n
-    KD, H, KI = 3 * nn, 4 * nn, 4 * nn + 8
-    LAM, TMAX = KI + n, KI + 2 * n
-    KIND = KI + 3 * n
-    G1, G2, G3 = KIND + 1, KIND + 1 + n, KIND + 1 + 2 * n
+    KD, H, KI, LAM, TMAX, KIND, G1, G2, G3, ROB, BETA, PHI, UI = law_layout(n)
     kind = int(c[KIND])
+    robust = c[ROB] > 0.0
     for i in range(n):
         e = T[row, i] - x[n + i]
         z = x[2 * n + i]
@@ -257,6 +273,17 @@ def law_n(x, T, row, c, tau_cmd, tau, w, a, cs, h, n):
     add_damping_times(c, nn, 2 * nn, x, n, w, 0, tau_cmd, n)
     if n == 6:
         add_restoring(c, H, math.sin(x[3]), math.cos(x[3]), math.sin(x[4]), math.cos(x[4]), tau_cmd)
+    if robust:  # a = beta o sat(s_xi / phi), s_xi = Upsilon^-1 s (a is free after coriolis_times)
+        for j in range(n):
+            sx = 0.0
+            for k in range(n):
+                sx += c[UI + j * n + k] * w[2 * n + k]
+            phi = c[PHI + j]
+            if phi > 0.0:
+                r = min(max(sx / phi, -1.0), 1.0)
+            else:
+                r = 1.0 if sx > 0.0 else (-1.0 if sx < 0.0 else 0.0)
+            a[j] = c[BETA + j] * r
     L = 0.0
     for i in range(n):
         z = x[2 * n + i]
@@ -266,6 +293,11 @@ def law_n(x, T, row, c, tau_cmd, tau, w, a, cs, h, n):
             acc += c[i * n + j] * w[n + j] + c[KD + i * n + j] * w[2 * n + j]
             Ms += c[i * n + j] * w[2 * n + j]
         tau_cmd[i] += acc
+        if robust:  # + [Upsilon^-T a]_i
+            rt = 0.0
+            for j in range(n):
+                rt += c[UI + j * n + i] * a[j]
+            tau_cmd[i] += rt
         if kind == SMC:
             r = w[2 * n + i] / c[G2 + i]
             tau_cmd[i] += c[G1 + i] * min(max(r, -1.0), 1.0)
@@ -285,65 +317,15 @@ def law_n(x, T, row, c, tau_cmd, tau, w, a, cs, h, n):
     return L
 
 
-# ----------------------------------------------------------------------------- metrics
-#: Times (s) after which the maximum |error| is accumulated, as in metrics.AFTER_TIMES.
-AFTER = (5.0, 10.0, 20.0, 30.0)
-#: Per-axis metric blocks, in order, each n wide.
-AXIS_METRICS = ("iae", "ise", "itae", "max_abs_error_after_5s", "max_abs_error_after_10s",
-                "max_abs_error_after_20s", "max_abs_error_after_30s", "rms_last_10s", "max_abs_tau",
-                "saturated_fraction", "final_error")
-#: Scalars after the per-axis blocks.
-SCALAR_METRICS = ("final_lyapunov", "max_lyapunov", "samples")
-
-
-def metrics_size(n: int) -> int:
-    return len(AXIS_METRICS) * n + len(SCALAR_METRICS)
-
-
 @inline
-def accumulate(mt, t, t_end, dt, x, T, row, tau_cmd, tau, L, first, n):
-    """Add the sample at time t to the metrics ``mt``; the trapezoid weights come from ``first``/end."""
-    wgt = 0.5 * dt if (first or t >= t_end - 0.25 * dt) else dt
+def sliding_xi(x, T, row, c, out, n):
+    """``out[:n] = s_xi = Upsilon^-1 (nu~ + Lambda z)`` with the Upsilon^-1 and Lambda packed in ``c``."""
+    LAM, UI = law_layout(n)[3], law_layout(n)[12]
     for i in range(n):
-        e = T[row, i] - x[n + i]
-        ae = abs(e)
-        mt[i] += wgt * ae
-        mt[n + i] += wgt * e * e
-        mt[2 * n + i] += wgt * t * ae
-        for k in range(4):
-            if t >= AFTER[k] - 1e-12 and ae > mt[(3 + k) * n + i]:
-                mt[(3 + k) * n + i] = ae
-        if t >= t_end - 10.0 - 1e-12:
-            mt[7 * n + i] += e * e
-        at = abs(tau[i])
-        if at > mt[8 * n + i]:
-            mt[8 * n + i] = at
-        if abs(tau_cmd[i] - tau[i]) > 1e-12 * (1.0 + abs(tau_cmd[i])):
-            mt[9 * n + i] += 1.0
-        mt[10 * n + i] = e
-    s = 11 * n
-    mt[s] = L
-    if L > mt[s + 1]:
-        mt[s + 1] = L
-    mt[s + 2] += 1.0
-
-
-@inline
-def finish_metrics(mt, t_end, dt, n_steps, n):
-    """Turn sums into the reported values (RMS, fractions)."""
-    s = 11 * n
-    n_samples = mt[s + 2]
-    n_last = 0.0
-    t0 = t_end - n_steps * dt  # sample i is at t0 + i dt, as in accumulate (not i dt: t0 may be != 0)
-    for i in range(n_steps + 1):
-        if t0 + i * dt >= t_end - 10.0 - 1e-12:
-            n_last += 1.0
-    for i in range(n):
-        mt[7 * n + i] = math.sqrt(mt[7 * n + i] / n_last) if n_last > 0 else 0.0
-        mt[9 * n + i] = mt[9 * n + i] / n_samples
-        for k in range(4):
-            if AFTER[k] > t_end + 1e-12:
-                mt[(3 + k) * n + i] = np.nan
+        acc = 0.0
+        for k in range(n):
+            acc += c[UI + i * n + k] * (T[row, k] - x[n + k] + c[LAM + k] * x[2 * n + k])
+        out[i] = acc
 
 
 # ----------------------------------------------------------------------------- integrator
@@ -406,7 +388,8 @@ def advance(x, i0, i1, n_steps, t0, dt, hold, log_every, p, c, T, tau_cmd, tau, 
             log[k, m + 3 * n] = Lbox[0]
             k += 1
         if use_metrics:
-            accumulate(mt, t, t_end, dt, x, T, row, tau_cmd, tau, Lbox[0], i == 0, n)
+            sliding_xi(x, T, row, c, rhs, n)
+            accumulate(mt, t, t_end, dt, x, T, row, tau_cmd, tau, Lbox[0], rhs, i == 0, n)
         if i == n_steps:
             break
         # classical RK4, tau held; stage s evaluated at xs with nu_d at t (row), t + dt/2 (row + 1),

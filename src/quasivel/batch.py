@@ -52,7 +52,8 @@ class BatchResult:
     metrics : dict of ndarray
         Per-axis metrics of shape (B, n): ``iae``, ``ise``, ``itae``,
         ``max_abs_error_after_{5,10,20,30}s``, ``rms_last_10s``, ``max_abs_tau``,
-        ``saturated_fraction``, ``final_error``; scalars of shape (B,):
+        ``saturated_fraction``, ``final_error``, ``tau_variation`` (the chattering measure,
+        :func:`quasivel.metrics.tau_variation`), ``max_abs_s_xi_last_10s``, ``max_abs_z``; scalars of shape (B,):
         ``final_lyapunov``, ``max_lyapunov``. Computed on every step (nan for
         runs that did not finish).
     """

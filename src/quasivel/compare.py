@@ -109,7 +109,7 @@ def compare(scenario: Scenario, names=DEFAULT_CONTROLLERS, **overrides) -> tuple
                           "quantity": exc.quantity, "gains": c.gains}
             continue
         results[name] = r
-        rows[name] = {"controller": name, "status": "ok", **comparison_row(r), "gains": c.gains}
+        rows[name] = {"controller": name, "status": "ok", **comparison_row(r, c), "gains": c.gains}
     return results, rows
 
 

@@ -24,12 +24,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _kernel_metrics
+
 __all__ = ["iae", "ise", "itae", "rms_after", "max_abs_after", "saturation_fraction", "summary", "settling_time",
            "settling_time_of", "overshoot", "overshoot_of", "control_energy", "comparison_row", "AFTER_TIMES",
-           "SETTLING_BAND", "ZERO_ERROR"]
+           "SETTLING_BAND", "ZERO_ERROR", "tau_variation", "sliding_xi", "max_abs_s_xi_after", "max_abs_z",
+           "LAST_WINDOW"]
 
 #: Times (s) after which the maximum |error| is reported in summaries.
 AFTER_TIMES = (5.0, 10.0, 20.0, 30.0)
+
+
+#: Length (s) of the closing window of ``rms_last_10s`` and ``max_abs_s_xi_last_10s`` (the kernel's).
+LAST_WINDOW = _kernel_metrics.LAST
 
 
 def _trapz(y, t):
@@ -99,20 +106,91 @@ def saturation_fraction(result) -> np.ndarray:
     return np.mean(np.abs(result.tau_cmd - result.tau) > 1e-12 * (1 + np.abs(result.tau_cmd)), axis=0)
 
 
-def summary(result) -> dict:
-    """Per-axis tracking summary: the content of ``summary.json``.
+def tau_variation(result) -> np.ndarray:
+    """The chattering measure: total variation of the applied tau per second, per axis.
 
-    Per axis: IAE, RMS error over the last 10 s, max |error| after 5, 10, 20 and
-    30 s, max |tau| (applied) and the fraction of time saturated; plus the final
-    Lyapunov function L (20).
+    ``sum_k |tau_k - tau_(k-1)| / (t_K - t_0)`` over the logged samples (N/s, N m/s); on a run
+    logged every step it is the kernel's ``tau_variation``. A law that switches (the sign
+    function of (37)) has a large one; a boundary layer trades it against accuracy.
 
     Parameters
     ----------
     result : Result
         A logged run.
     """
+    T = float(result.t[-1] - result.t[0])
+    if T <= 0:
+        return np.zeros(result.dof)
+    return np.sum(np.abs(np.diff(result.tau, axis=0)), axis=0) / T
+
+
+def sliding_xi(result, controller) -> np.ndarray:
+    """``s_xi = Upsilon^-1 (nu~ + Lambda z)`` at every sample, shape (K, n) (m/s, rad/s).
+
+    ``Upsilon`` is the controller's (its model's, for (13); I for (38) and the baselines) and
+    ``Lambda`` its gain of (15) (0 for a law without one, e.g. the PID: then s_xi = nu~).
+
+    Parameters
+    ----------
+    result : Result
+        A logged run.
+    controller : LawController or a baseline controller
+        The law that ran.
+    """
+    n = result.dof
+    Lam = np.asarray(getattr(controller, "Lambda", np.zeros(n)), dtype=float)
+    s = result.error + Lam * result.z
+    if hasattr(controller, "Upsilon"):
+        return np.linalg.solve(controller.Upsilon, s.T).T
+    return s
+
+
+def max_abs_s_xi_after(result, controller, t0: float) -> np.ndarray:
+    """Maximum ``|s_xi|`` per axis over ``t >= t0`` (:func:`sliding_xi`; nan if no sample).
+
+    Parameters
+    ----------
+    result : Result
+        A logged run.
+    controller : LawController or a baseline controller
+        The law that ran.
+    t0 : float
+        Start of the window on the simulation clock (s).
+    """
+    m = result.t >= t0 - 1e-12
+    if not np.any(m):
+        return np.full(result.dof, np.nan)
+    return np.max(np.abs(sliding_xi(result, controller)[m]), axis=0)
+
+
+def max_abs_z(result) -> np.ndarray:
+    """Maximum ``|z|`` per axis, z the integral (14) of the velocity error (m, rad).
+
+    Parameters
+    ----------
+    result : Result
+        A logged run.
+    """
+    return np.max(np.abs(result.z), axis=0)
+
+
+def summary(result, controller=None) -> dict:
+    """Per-axis tracking summary: the content of ``summary.json``.
+
+    Per axis: IAE, RMS error over the last 10 s, max |error| after 5, 10, 20 and
+    30 s, max |tau| (applied), the fraction of time saturated, the chattering measure
+    :func:`tau_variation`, max |z| and (given the controller) max |s_xi| over the last
+    10 s; plus the final Lyapunov function L (20).
+
+    Parameters
+    ----------
+    result : Result
+        A logged run.
+    controller : LawController, optional
+        The law that ran, for ``max_abs_s_xi_last_10s`` (left out without it).
+    """
     t_end = float(result.t[-1])
-    rms = rms_after(result, t_end - 10.0)
+    rms = rms_after(result, t_end - LAST_WINDOW)
     cols = {
         "iae": iae(result),
         "rms_last_10s": rms,
@@ -120,7 +198,11 @@ def summary(result) -> dict:
         "max_abs_tau": np.max(np.abs(result.tau), axis=0),
         "max_abs_tau_cmd": np.max(np.abs(result.tau_cmd), axis=0),
         "saturated_fraction": saturation_fraction(result),
+        "tau_variation": tau_variation(result),
+        "max_abs_z": max_abs_z(result),
     }
+    if controller is not None:
+        cols["max_abs_s_xi_last_10s"] = max_abs_s_xi_after(result, controller, t_end - LAST_WINDOW)
     axes = {
         lab: {k: (None if np.isnan(v[i]) else float(v[i])) for k, v in cols.items()}
         for i, lab in enumerate(result.labels)
@@ -248,20 +330,26 @@ def control_energy(result) -> np.ndarray:
     return _trapz(np.abs(result.tau * result.nu), result.t)
 
 
-def comparison_row(result) -> dict:
+def comparison_row(result, controller=None) -> dict:
     """The metrics of one controller in a comparison (``metrics.csv`` of ``quasivel compare``).
 
     Parameters
     ----------
     result : Result
         A logged run.
+    controller : LawController, optional
+        The law that ran, for ``max_abs_s_xi_last_10s`` (left out without it).
     """
     row = {}
     per_axis = {
         "iae": iae(result), "ise": ise(result), "itae": itae(result), "settling_time": settling_time(result),
         "overshoot": overshoot(result), "control_energy": control_energy(result),
         "peak_tau": np.max(np.abs(result.tau), axis=0), "saturated_fraction": saturation_fraction(result),
+        "tau_variation": tau_variation(result), "max_abs_z": max_abs_z(result),
     }
+    if controller is not None:
+        t_end = float(result.t[-1])
+        per_axis["max_abs_s_xi_last_10s"] = max_abs_s_xi_after(result, controller, t_end - LAST_WINDOW)
     for k, v in per_axis.items():
         for lab, x in zip(result.labels, v):
             row[f"{k}_{lab}"] = float(x)

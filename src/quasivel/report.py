@@ -105,7 +105,7 @@ def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int
                             "quantity": exc.quantity}, indent=2)
             )
         raise
-    summary = {"status": "ok", **metrics.summary(result)}
+    summary = {"status": "ok", **metrics.summary(result, scenario.controller)}
     every_kth_sample(result, csv_every).to_csv(out / "trajectory.csv")
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:

@@ -71,7 +71,8 @@ class _ControllerFile(_config.Closed):
     model: str | None = None
     saturate: bool = False
     tau_max: Vec | None = None
-    # the gains of the chosen type (checked by make_controller): gvc, slotine_li: k_D, k_I, Lambda;
+    # the gains of the chosen type (checked by make_controller): gvc, slotine_li: k_D, k_I, Lambda and
+    # optionally beta, boundary_layer (the robust term of (37));
     # pid: K_P, K_I, K_D, anti_windup; computed_torque: K_P, K_I; smc: Lambda, K, phi
     model_config = pydantic.ConfigDict(extra="allow", frozen=True, strict=True)
 

@@ -12,7 +12,8 @@ from .. import _kernel
 from ..errors import GainError
 from ..vehicle import Vehicle
 
-__all__ = ["LawController", "EqualByValue", "positive_gain", "real_numbers", "ControlSignal", "pack_law"]
+__all__ = ["LawController", "EqualByValue", "positive_gain", "real_numbers", "ControlSignal", "pack_law",
+           "robust_gains", "robust_term", "sat"]
 
 
 def real_numbers(value, name: str) -> np.ndarray:
@@ -87,6 +88,63 @@ def positive_gain(value, n: int, name: str, why: str | None = None, *, allow_zer
     return g
 
 
+def robust_gains(beta, boundary_layer, n: int):
+    """Validated ``beta`` and ``boundary_layer`` of the robust term of (37) (read-only vectors or None).
+
+    Parameters
+    ----------
+    beta : float or array_like, shape (n,), or None
+        Bound on the model-error terms per axis, each finite and >= 0 (None: no robust term).
+    boundary_layer : float or array_like, shape (n,), or None
+        Width phi of the boundary layer per axis, each finite and >= 0; None or 0: the pure
+        sign function (sgn(0) = 0).
+    n : int
+        Degrees of freedom.
+
+    Raises
+    ------
+    GainError
+        Naming the gain and the offending entry.
+    """
+    why_b = "beta of (37) bounds |delta_i| from above"
+    why_phi = "the boundary layer phi is a width; 0 means the sign function"
+    b = None if beta is None else positive_gain(beta, n, "beta", why_b, allow_zero=True)
+    phi = None if boundary_layer is None else positive_gain(boundary_layer, n, "boundary_layer", why_phi,
+                                                            allow_zero=True)
+    return b, phi
+
+
+def sat(v: np.ndarray, phi: np.ndarray | None) -> np.ndarray:
+    """``sat(v_i / phi_i)`` per axis, clipped to [-1, 1]; ``sgn(v_i)`` where phi is None or 0 (sgn(0) = 0).
+
+    Parameters
+    ----------
+    v : ndarray, shape (n,)
+        E.g. s_xi.
+    phi : ndarray, shape (n,), or None
+        Boundary layer widths.
+    """
+    if phi is None:
+        return np.sign(v)
+    layer = phi > 0
+    return np.where(layer, np.clip(v / np.where(layer, phi, 1.0), -1.0, 1.0), np.sign(v))
+
+
+def robust_term(beta, boundary_layer, s_xi) -> np.ndarray | None:
+    """``beta o sat(s_xi / phi)``, the robust term of (37) added to pi; None without beta (or beta = 0).
+
+    Parameters
+    ----------
+    beta, boundary_layer : ndarray, shape (n,), or None
+        As validated by :func:`robust_gains`.
+    s_xi : ndarray, shape (n,)
+        Sliding variable in quasi-velocities.
+    """
+    if beta is None or not np.any(beta > 0):
+        return None
+    return beta * sat(s_xi, boundary_layer)
+
+
 class EqualByValue:
     """Equality and hash of a frozen controller dataclass by its type and field values.
 
@@ -140,6 +198,8 @@ class LawController(EqualByValue):
 
     Subclasses choose the velocity gain matrix ``K_D``. ``model`` is the
     controller's own vehicle model (the hats of (34)); it may differ from the plant.
+    With ``beta`` the robust term of (37), ``Upsilon^-T (beta o sat(s_xi / phi))`` with
+    ``phi = boundary_layer`` (:func:`robust_term`), is added (Upsilon = I for (38)).
     Two controllers are equal when their type, model and gains are (:class:`EqualByValue`).
     """
 
@@ -148,6 +208,8 @@ class LawController(EqualByValue):
     k_I: np.ndarray
     Lambda: np.ndarray
     tau_max: np.ndarray | None = None
+    beta: np.ndarray | None = None
+    boundary_layer: np.ndarray | None = None
 
     name = "law"
 
@@ -157,6 +219,14 @@ class LawController(EqualByValue):
             object.__setattr__(self, g, positive_gain(getattr(self, g), n, g))
         if self.tau_max is not None:
             object.__setattr__(self, "tau_max", positive_gain(self.tau_max, n, "tau_max", "actuator limits"))
+        beta, phi = robust_gains(self.beta, self.boundary_layer, n)
+        object.__setattr__(self, "beta", beta)
+        object.__setattr__(self, "boundary_layer", phi)
+
+    @property
+    def Upsilon_inv(self) -> np.ndarray:
+        """``Upsilon^-1`` of the law's quasi-velocities (3) (I for (38)); ``s_xi = Upsilon^-1 s``."""
+        return np.eye(self.model.dof)
 
     @property
     def K_D(self) -> np.ndarray:
@@ -166,7 +236,11 @@ class LawController(EqualByValue):
     @property
     def gains(self) -> dict:
         """The gains as plain lists, for metadata."""
-        return {"k_D": self.k_D.tolist(), "k_I": self.k_I.tolist(), "Lambda": self.Lambda.tolist()}
+        out = {"k_D": self.k_D.tolist(), "k_I": self.k_I.tolist(), "Lambda": self.Lambda.tolist()}
+        for g in ("beta", "boundary_layer"):
+            if getattr(self, g) is not None:
+                out[g] = getattr(self, g).tolist()
+        return out
 
     def saturate(self, tau_cmd: np.ndarray) -> np.ndarray:
         """Clip each axis to ``+-tau_max`` (a copy, unchanged without limits).
@@ -195,11 +269,14 @@ class LawController(EqualByValue):
     def kernel_arrays(self) -> np.ndarray:
         """The law's constants as the flat array of :mod:`quasivel._kernel` (``law_size(n)`` entries)."""
         return pack_law(self.model, self.K_D, self.k_I, self.Lambda, self.tau_max, _kernel.LAW28,
-                        g3=self.k_I)
+                        g3=self.k_I, beta=self.beta, boundary_layer=self.boundary_layer,
+                        Upsilon_inv=self.Upsilon_inv)
 
 
-def pack_law(model, K_D, k_I, Lambda, tau_max, kind, g1=None, g2=None, g3=None, model_terms=True) -> np.ndarray:
-    """Pack a law for the kernel: the model (or zeros), ``K_D`` (n x n), ``k_I``, ``Lambda``, limits, kind, gains.
+def pack_law(model, K_D, k_I, Lambda, tau_max, kind, g1=None, g2=None, g3=None, model_terms=True,
+             beta=None, boundary_layer=None, Upsilon_inv=None) -> np.ndarray:
+    """Pack a law for the kernel: the model (or zeros), ``K_D`` (n x n), ``k_I``, ``Lambda``, limits, kind,
+    gains, the robust term of (37) and ``Upsilon^-1``.
 
     Parameters
     ----------
@@ -217,6 +294,13 @@ def pack_law(model, K_D, k_I, Lambda, tau_max, kind, g1=None, g2=None, g3=None, 
         The kind's extra gains (see :func:`quasivel._kernel.law_n`); default zeros.
     model_terms : bool
         Pack the model's M, D and g (False for a model-free law: zeros).
+    beta, boundary_layer : array_like, shape (n,), optional
+        The robust term of (37); its switch is on only if some ``beta_i > 0`` (else the
+        kernel skips it and the law is unchanged to the bit). ``boundary_layer`` None or 0:
+        the sign function.
+    Upsilon_inv : array_like, shape (n, n), optional
+        ``Upsilon^-1`` of the law (default I): ``s_xi = Upsilon^-1 s`` in the robust term
+        and in the metric ``max_abs_s_xi_last_10s``.
 
     Returns
     -------
@@ -231,5 +315,9 @@ def pack_law(model, K_D, k_I, Lambda, tau_max, kind, g1=None, g2=None, g3=None, 
     else:
         M = Dl = Dq = np.zeros(n * n)
         hydro = np.zeros(8)
+    robust = beta is not None and bool(np.any(np.asarray(beta) > 0))
+    Ui = np.eye(n) if Upsilon_inv is None else np.asarray(Upsilon_inv, dtype=float)
     return np.concatenate([M, Dl, Dq, np.asarray(K_D, dtype=float).ravel(), hydro, k_I, Lambda, tau_max, [kind],
-                           z if g1 is None else g1, z if g2 is None else g2, z if g3 is None else g3])
+                           z if g1 is None else g1, z if g2 is None else g2, z if g3 is None else g3,
+                           [1.0 if robust else 0.0], z if beta is None else beta,
+                           z if boundary_layer is None else boundary_layer, Ui.ravel()])

@@ -6,7 +6,15 @@ In quasi-velocities ``xi = Upsilon^-1 nu`` (3), with ``M = Upsilon^-T N Upsilon^
     z = int_0^t nu~ ,  xi_r = Upsilon^-1 (nu_d + Lambda z),  s_xi = xi_r - xi                 (14)-(16)
     tau = Upsilon^-T pi                                                                         (12)
 
-and, equivalently, in body velocities (27)/(28),
+With ``beta`` the robust law of Sec. 3.2 (after Slotine and Li) adds, per axis,
+
+    pi_i += beta_i sat(s_xi_i / phi_i)      (phi = boundary_layer; None or 0: sgn, sgn(0) = 0)
+
+which makes (37) hold for every plant whose model errors
+``delta = Upsilon^T (M~ nu_r_dot + C~ nu_r + D~ nu_r + g~)`` satisfy ``|delta_i| <= beta_i``
+(outside the boundary layer, and without saturation: ``tau_max`` is outside the theorem).
+
+And, equivalently, in body velocities (27)/(28),
 ``tau = M nu_r_dot + C(nu) nu_r + D(nu) nu_r + g(eta) + Upsilon^-T k_D Upsilon^-1 s + k_I z``.
 With a model that differs from the plant this is the law (34).
 """
@@ -19,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from .base import ControlSignal, LawController
+from .base import ControlSignal, LawController, robust_term
 
 __all__ = ["GVCController", "gvc_torque_nu_form"]
 
@@ -36,6 +44,11 @@ class GVCController(LawController):
         Diagonal positive gains of (13)-(15), e.g. (40)-(42) or (43)-(45).
     tau_max : array_like, shape (n,), optional
         Actuator limits; tau is clipped per axis after the law.
+    beta : array_like, shape (n,), optional
+        The robust term's bound per axis (>= 0), added as ``beta_i sat(s_xi_i / phi_i)`` to
+        ``pi_i`` of (13); None (or 0) leaves (13) unchanged to the bit.
+    boundary_layer : array_like, shape (n,), optional
+        phi per axis (> 0, in the units of s_xi); None or 0: the sign function.
     """
 
     name = "gvc"
@@ -49,9 +62,16 @@ class GVCController(LawController):
         return self.model.N
 
     @functools.cached_property
+    def Upsilon_inv(self) -> np.ndarray:
+        """``Upsilon^-1`` of the controller's model (unit upper triangular); computed once."""
+        Ui = solve_triangular(self.Upsilon, np.eye(self.model.dof), unit_diagonal=True)
+        Ui.setflags(write=False)
+        return Ui
+
+    @functools.cached_property
     def K_D(self) -> np.ndarray:
         """``Upsilon^-T k_D Upsilon^-1``, the velocity gain of (27) (Sec. 3.3, point 1); computed once."""
-        Ui = solve_triangular(self.Upsilon, np.eye(self.model.dof), unit_diagonal=True)
+        Ui = self.Upsilon_inv
         return Ui.T @ (self.k_D[:, None] * Ui)
 
     def __call__(self, eta, nu, z, nu_d, nu_d_dot) -> ControlSignal:
@@ -71,7 +91,8 @@ class GVCController(LawController):
         Returns
         -------
         ControlSignal
-            With ``terms`` ``xi``, ``xi_r``, ``xi_r_dot``, ``s_xi`` and ``pi``.
+            With ``terms`` ``xi``, ``xi_r``, ``xi_r_dot``, ``s_xi``, ``pi`` and, with ``beta``,
+            ``robust`` (``beta o sat(s_xi / phi)``, included in ``pi``).
         """
         m = self.model
         Ups = m.Upsilon
@@ -87,13 +108,19 @@ class GVCController(LawController):
         D_xi = Ups.T @ m.damping(nu) @ Ups  # (10)
         g_xi = Ups.T @ m.restoring(eta)  # (11)
         pi = m.N * xi_r_dot + C_xi @ xi_r + D_xi @ xi_r + g_xi + self.k_D * s_xi + Ups.T @ (self.k_I * z)  # (13)
+        terms = {"xi": xi, "xi_r": xi_r, "xi_r_dot": xi_r_dot, "s_xi": s_xi}
+        robust = robust_term(self.beta, self.boundary_layer, s_xi)  # Sec. 3.2, (37)
+        if robust is not None:
+            pi = pi + robust
+            terms["robust"] = robust
+        terms["pi"] = pi
         tau_cmd = solve_triangular(Ups.T, pi, lower=True, unit_diagonal=True)  # (12): tau = Upsilon^-T pi
         L = 0.5 * float(s_xi @ (m.N * s_xi)) + 0.5 * float(z @ (self.k_I * z))  # (20)
         return ControlSignal(
             tau_cmd=tau_cmd,
             tau=self.saturate(tau_cmd),
             lyapunov=L,
-            terms={"xi": xi, "xi_r": xi_r, "xi_r_dot": xi_r_dot, "s_xi": s_xi, "pi": pi},
+            terms=terms,
         )
 
 

@@ -12,14 +12,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import ControlSignal, LawController
+from .base import ControlSignal, LawController, robust_term
 
 __all__ = ["SlotineLiController"]
 
 
 @dataclass(frozen=True, eq=False)
 class SlotineLiController(LawController):
-    """Controller (38): (28) with ``K_D = k_D`` (Upsilon = I, Sec. 3.3 point 3b)."""
+    """Controller (38): (28) with ``K_D = k_D`` (Upsilon = I, Sec. 3.3 point 3b).
+
+    With ``beta``, the robust term of (37) with Upsilon = I: ``tau += beta o sat(s / phi)``
+    (``phi = boundary_layer``; None or 0: the sign function).
+    """
 
     name = "slotine_li"
 
@@ -44,7 +48,7 @@ class SlotineLiController(LawController):
         Returns
         -------
         ControlSignal
-            With ``terms`` ``s`` and ``nu_r``.
+            With ``terms`` ``s``, ``nu_r`` and, with ``beta``, ``robust`` (included in tau_cmd).
         """
         m = self.model
         eta, nu, z = (np.asarray(a, dtype=float) for a in (eta, nu, z))
@@ -59,4 +63,9 @@ class SlotineLiController(LawController):
             + self.k_D * s
             + self.k_I * z
         )
-        return ControlSignal(tau_cmd, self.saturate(tau_cmd), self.lyapunov(s, z), {"s": s, "nu_r": nu_r})
+        terms = {"s": s, "nu_r": nu_r}
+        robust = robust_term(self.beta, self.boundary_layer, s)  # (37) with Upsilon = I: s_xi = s
+        if robust is not None:
+            tau_cmd = tau_cmd + robust
+            terms["robust"] = robust
+        return ControlSignal(tau_cmd, self.saturate(tau_cmd), self.lyapunov(s, z), terms)
