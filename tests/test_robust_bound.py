@@ -301,7 +301,8 @@ def test_cli_prints_each_axis_and_writes_the_scenario(written):
     for (lab, line), b in zip(lines.items(), beta):
         printed = float(line.split("max |delta| ")[1].split()[0])
         assert printed * 1.3 <= b <= printed * 1.3 * (1 + 1e-3)  # rounded up, never below
-        assert f"beta = {b:.6g}" in line and ("vertex" in line or "sample" in line) and "nu~ = [" in line
+        assert f"beta = {b:.6g}" in line and "nu~ = [" in line
+        assert any(w in line for w in ("vertex", "sample", "box corner (mass 0.4)"))
     assert "4 plants" in output and "|nu~| <= [" in output and f"wrote {out}" in output
 
 
@@ -380,3 +381,105 @@ def test_sweep_around_the_model_draws_around_the_controllers_model(tmp_path):
     assert r.exit_code == 0, r.output
     np.testing.assert_array_equal(swr.read_sweep(tmp_path / "c.sqlite").metrics["final_error"],
                                   tm.metrics["final_error"])
+
+
+# ----------------------------------------------------------------------------- the entry-wise box
+def _factor_vector(box, params):
+    """The factors of a sample (UncertaintySpec.sample's params) in the order of an EntryBox."""
+    out = []
+    for key, ij in zip(box.keys, box.entries):
+        v = params[key]
+        if ij is None:
+            out.append(v)
+        elif isinstance(v[0], list):  # full symmetric matrix of factors, None where the entry is zero
+            i, j = ij
+            out.append(v[i][j] if v[i][j] is not None else v[j][i])
+        else:  # the diagonal of a diagonal matrix
+            assert ij[0] == ij[1]
+            out.append(v[ij[0]])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name, text", [
+    ("airship_as500", "mass=0.4..1.1,inertia=0.3,added_mass=0.2,quadratic_damping=0.5"),
+    ("underwater_250", "mass=0.1,inertia=0.2,added_mass=0.3,damping=0.5,buoyancy=0.05"),
+    ("cybership2", "mass=0.2,inertia=0.3,added_mass=0.9..1.2,damping=0.4"),
+])
+def test_delta_is_affine_in_the_entry_factors_of_the_sampled_plants(name, text):
+    """delta of each sampled plant (built by UncertaintySpec.sample) = delta(1) + sum_e G_e (f_e - 1)."""
+    from quasivel import robust_terms as rt
+
+    model = qv.load_vehicle(name)
+    nominal = model.scaled(added_mass=1.1, linear_damping=0.9) if model.linear_damping.any() else model.scaled(
+        added_mass=1.1)
+    spec = parse_spec(text)
+    box = rt.entry_partials(spec, nominal)
+    rows = _random_states(np.random.default_rng(2), model.dof, 20)
+    Lambda = np.linspace(0.3, 1.0, model.dof)
+    base = rt.delta_terms(model, nominal, Lambda, *rows)
+    G = rt._gradients(model, box, Lambda, rows)
+    checked = 0
+    for i in range(10):
+        plant, params, status = spec.sample(nominal, np.random.default_rng([9, i]))
+        if plant is None:
+            continue
+        f = _factor_vector(box, params)
+        assert np.all((f >= box.lo - 1e-12) & (f <= box.hi + 1e-12))
+        want = rt.delta_terms(model, plant, Lambda, *rows)
+        got = base + np.tensordot(f - 1.0, G, axes=1)
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+        checked += 1
+    assert checked >= 5
+    assert rt.entry_partials(parse_spec("mass=0.1,r_g=0.01"), nominal) is None  # r_g x mass: not affine
+
+
+def test_box_maximum_is_the_maximum_over_every_corner():
+    """On a box small enough to list its 2^E corners (built as Vehicles), the closed form is their maximum."""
+    from quasivel import robust_terms as rt
+
+    model = qv.load_vehicle("cybership2")
+    spec = parse_spec("mass=0.8..1.2,inertia=0.1,added_mass=0.3")
+    box = rt.entry_partials(spec, model)
+    E = len(box.keys)
+    assert 4 <= E <= 8
+    rows = _random_states(np.random.default_rng(4), 3, 15)
+    Lambda = np.array([0.5, 0.5, 1.0])
+    value, upper = rt.box_maximum(model, box, Lambda, rows)
+    brute = np.zeros((15, 3))
+    corners = []
+    for pick in itertools.product((0, 1), repeat=E):
+        f = np.where(np.array(pick) == 1, box.hi, box.lo)
+        F = np.ones((3, 3))
+        new = {}
+        for key, ij, fe in zip(box.keys, box.entries, f):
+            if key == "mass":
+                new.update(mass=model.mass * fe, weight=model.weight * fe)
+            elif key == "inertia":
+                new["inertia"] = model.inertia * fe
+            else:
+                F[ij[0], ij[1]] = F[ij[1], ij[0]] = fe
+        plant = model.replace(added_mass=model.added_mass * F, **new)
+        d = np.abs(_delta_oracle(model, plant, Lambda, *(r[0] for r in rows)))  # a spot check of one state
+        corners.append((f, plant))
+        brute = np.maximum(brute, np.abs(robust.delta_terms(model, plant, Lambda, *rows)))
+        assert np.all(d <= value[0] * (1 + 1e-12))
+    np.testing.assert_allclose(value, brute, rtol=1e-10)
+    # the corner named for a state and axis reaches the maximum there
+    one = tuple(r[3:4] for r in rows)
+    for axis in range(3):
+        named = rt.corner_factors(model, box, Lambda, one, axis, upper[3, axis])
+        f = np.array([named[k] if ij is None else named[k][f"{ij[0]},{ij[1]}"] for k, ij in zip(box.keys, box.entries)])
+        plant = next(p for fc, p in corners if np.array_equal(fc, f))
+        assert abs(robust.delta_terms(model, plant, Lambda, *one)[0, axis]) == pytest.approx(value[3, axis], rel=1e-10)
+
+
+def test_the_entrywise_box_only_raises_the_bound_and_names_its_corner():
+    sc = qv.load_scenario("case3")
+    kw = dict(samples=3, candidates=300, refine=1, dt=0.05, seed=1)
+    without = robust.robust_bound(sc, "inertia=0.3,added_mass=0.3", entrywise=False, **kw)
+    with_box = robust.robust_bound(sc, "inertia=0.3,added_mass=0.3", **kw)
+    assert with_box.entrywise and not without.entrywise
+    assert np.all(with_box.delta_max >= without.delta_max * (1 - 1e-12))
+    corners = [w for w in with_box.worst if w.plant == robust.ENTRYWISE]
+    assert corners and all(set(w.factors) == {"inertia", "added_mass"} for w in corners)
+    assert not robust.robust_bound(sc, "r_g=0.01", **kw).entrywise  # not affine: vertices and samples only

@@ -16,7 +16,10 @@ over the vertices and random samples of an :class:`~quasivel.uncertainty.Uncerta
 (plants), and over a set of states (the reference's ``nu_d(t)``, ``nu_d_dot(t)`` on
 ``[0, t_final]``, an :class:`ErrorBall` of ``nu~`` and ``z``, the attitudes ``phi``,
 ``theta``): vectorized NumPy over many candidate states, then local refinement
-(:func:`scipy.optimize.minimize`, Powell, within the bounds) from the best ones.
+(:func:`scipy.optimize.minimize`, L-BFGS-B within the bounds) from the best ones. For a box
+without ``r_g``, ``r_b`` the maximum over its entry-wise box (every matrix entry its own
+factor, as the samples draw them) is also taken, exactly at each state: delta is affine in the
+factors (:mod:`quasivel.robust_terms`).
 docs/robustness.md derives it and explains the choices. Saturation of tau is outside
 the theorem.
 """
@@ -31,6 +34,8 @@ import numpy as np
 
 from .errors import ConfigError
 from .kinematics import PITCH_SINGULARITY_MARGIN
+from .robust_terms import (box_maximum, coriolis_times, corner_factors, damping_times, delta_terms,
+                           entry_partials, restoring_many)
 from .uncertainty import DEFAULT_SPEC, UncertaintySpec, load_spec
 from .vehicle import Vehicle
 
@@ -41,101 +46,10 @@ __all__ = ["ErrorBall", "WorstCase", "RobustBound", "robust_bound", "delta_terms
 DEFAULT_MARGIN = 2.0
 #: Default safety factor: beta = max |delta_i| x safety.
 DEFAULT_SAFETY = 1.2
+#: The plant label of the exact maximum over the entry-wise box (:mod:`quasivel.robust_terms`).
+ENTRYWISE = "box corner"
 #: Largest |theta| of the attitude box (rad): away from the pitch singularity of J(eta).
 MAX_PITCH = math.acos(10 * PITCH_SINGULARITY_MARGIN)
-
-
-# ----------------------------------------------------------------------------- the model, vectorized
-def coriolis_times(M: np.ndarray, nu: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``C(nu) b`` for many states: the skew-symmetric C of M (Fossen 2011, Thm. 3.2), rows of ``nu`` and ``b``.
-
-    C depends on M only through ``a = M nu`` and linearly, so ``C_hat(nu) - C(nu)`` is
-    this function of ``M_hat - M``. 6 DOF: ``C b = [-a1 x b2, -a1 x b1 - a2 x b2]``
-    with ``a = [a1, a2]``; 3 DOF (u, v, r): ``[-a_v b_r, a_u b_r, a_v b_u - a_u b_v]``.
-
-    Parameters
-    ----------
-    M : ndarray, shape (n, n)
-        Inertia matrix (or a difference of two).
-    nu, b : ndarray, shape (S, n)
-        Body velocities (m/s, rad/s) and the vectors C(nu) multiplies.
-    """
-    a = nu @ M.T
-    if M.shape[0] == 6:
-        a1, a2, b1, b2 = a[:, :3], a[:, 3:], b[:, :3], b[:, 3:]
-        return np.concatenate([-np.cross(a1, b2), -np.cross(a1, b1) - np.cross(a2, b2)], axis=1)
-    return np.stack([-a[:, 1] * b[:, 2], a[:, 0] * b[:, 2], a[:, 1] * b[:, 0] - a[:, 0] * b[:, 1]], axis=1)
-
-
-def damping_times(D_lin: np.ndarray, D_quad: np.ndarray, nu: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``D(nu) b = D_lin b + D_quad (|nu| * b)`` for many states (``D[i, j] = D_lin + D_quad |nu_j|``).
-
-    Parameters
-    ----------
-    D_lin, D_quad : ndarray, shape (n, n)
-        Linear and quadratic damping (or differences of two vehicles').
-    nu, b : ndarray, shape (S, n)
-        Body velocities (m/s, rad/s) and the vectors D(nu) multiplies.
-    """
-    return b @ D_lin.T + (np.abs(nu) * b) @ D_quad.T
-
-
-def _restoring_coefficients(v: Vehicle) -> np.ndarray:
-    """``[W - B, x_g W - x_b B, y_g W - y_b B, z_g W - z_b B]``: g(eta) is linear in them."""
-    W, B = v.weight, v.buoyancy
-    return np.array([W - B, *(np.asarray(v.r_g) * W - np.asarray(v.r_b) * B)])
-
-
-def _restoring_from(c: np.ndarray, phi: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    WB, X, Y, Z = c
-    sth, cth, sphi, cphi = np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi)
-    return np.stack([WB * sth, -WB * cth * sphi, -WB * cth * cphi,
-                     -Y * cth * cphi + Z * cth * sphi, Z * sth + X * cth * cphi, -X * cth * sphi - Y * sth], axis=1)
-
-
-def restoring_many(vehicle: Vehicle, eta: np.ndarray) -> np.ndarray:
-    """g(eta) of (1) for many attitudes (Fossen 2011, eq. 4.6); zero in 3 DOF.
-
-    Parameters
-    ----------
-    vehicle : Vehicle
-    eta : ndarray, shape (S, n)
-        Positions and Euler angles (m, rad); only phi, theta matter.
-    """
-    if vehicle.dof == 3:
-        return np.zeros((eta.shape[0], 3))
-    return _restoring_from(_restoring_coefficients(vehicle), eta[:, 3], eta[:, 4])
-
-
-def delta_terms(model: Vehicle, plant: Vehicle, Lambda, eta, nu, z, nu_d, nu_d_dot) -> np.ndarray:
-    """``delta = Upsilon_hat^T (M~ nu_r_dot + C~ nu_r + D~ nu_r + g~)`` of (37) for many states.
-
-    Parameters
-    ----------
-    model : Vehicle
-        The controller's model (the hats: M_hat, C_hat, D_hat, g_hat, Upsilon_hat).
-    plant : Vehicle
-        The true vehicle.
-    Lambda : array_like, shape (n,)
-        The gain of (15).
-    eta, nu, z, nu_d, nu_d_dot : ndarray, shape (S, n)
-        Attitude (rad; positions unused), body velocity, integral (14), desired velocity and its derivative.
-
-    Returns
-    -------
-    ndarray, shape (S, n)
-        ``delta`` per state and axis (N, N m, in the quasi-velocity frame of Upsilon_hat).
-    """
-    Lam = np.asarray(Lambda, dtype=float)
-    nu_r = nu_d + Lam * z
-    nu_r_dot = nu_d_dot + Lam * (nu_d - nu)
-    dM = model.M - plant.M
-    r = (nu_r_dot @ dM.T + coriolis_times(dM, nu, nu_r)
-         + damping_times(model.linear_damping - plant.linear_damping,
-                         model.quadratic_damping - plant.quadratic_damping, nu, nu_r))
-    if model.dof == 6:
-        r = r + _restoring_from(_restoring_coefficients(model) - _restoring_coefficients(plant), eta[:, 3], eta[:, 4])
-    return r @ model.Upsilon  # row s: Upsilon_hat^T r_s
 
 
 # ----------------------------------------------------------------------------- results
@@ -199,7 +113,8 @@ class WorstCase:
         Which plant: ``vertex k``, ``sample i`` (drawn as sample i of ``quasivel sweep`` with the same seed)
         or ``plant k`` (given).
     factors : dict
-        The plant's factors (offsets, m, for r_g, r_b), as :meth:`UncertaintySpec.sample` reports them.
+        The plant's factors (offsets, m, for r_g, r_b), as :meth:`UncertaintySpec.sample` reports them;
+        for the box corner ``{key: factor}`` or ``{key: {"i,j": factor}}`` per matrix entry.
     t : float or None
         Time of the reference (s); None for a given state.
     eta, nu, z, nu_d, nu_d_dot : ndarray, shape (n,)
@@ -239,6 +154,11 @@ class RobustBound:
     n_plants, n_invalid, n_states, n_refined : int
         Plants evaluated (vertices + samples, or given), draws that were no valid vehicle,
         candidate states per plant, and evaluations of the local refinement.
+    entrywise : bool
+        True when the exact maximum over the entry-wise box was taken as well (plant ``box corner``).
+    settings : dict
+        ``samples``, ``seed``, ``candidates``, ``refine``, the scenario's ``scenario`` name,
+        ``source`` file and ``t_final``: what :mod:`quasivel.robust_cli` writes in its header.
     """
 
     beta: np.ndarray
@@ -252,6 +172,7 @@ class RobustBound:
     n_invalid: int
     n_states: int
     n_refined: int = 0
+    entrywise: bool = False
     settings: dict = field(default_factory=dict)
 
 
@@ -370,7 +291,7 @@ def _given_states(states: dict, n: int):
 def robust_bound(scenario, spec: UncertaintySpec | str | Path | None = None, *, samples: int = 100, seed: int = 0,
                  safety: float = DEFAULT_SAFETY, error_ball=DEFAULT_MARGIN, around: str | None = None,
                  candidates: int = 20000, refine: int = 3, dt: float | None = None, plants=None,
-                 states: dict | None = None) -> RobustBound:
+                 states: dict | None = None, entrywise: bool = True) -> RobustBound:
     """``beta_i = safety x max |delta_i|`` of (37) over the plants of a box and the states the loop visits.
 
     Parameters
@@ -407,6 +328,10 @@ def robust_bound(scenario, spec: UncertaintySpec | str | Path | None = None, *, 
     states : dict, optional
         Arrays ``eta``, ``nu``, ``z``, ``nu_d``, ``nu_d_dot`` of shape (S, n): evaluate
         these states only (no ball, no refinement).
+    entrywise : bool
+        Also take, at every state, the exact maximum over the entry-wise box (every
+        entry of a matrix its own factor, as the samples draw them;
+        :mod:`quasivel.robust_terms`); not available with ``r_g`` or ``r_b`` in the box.
 
     Returns
     -------
@@ -458,39 +383,64 @@ def robust_bound(scenario, spec: UncertaintySpec | str | Path | None = None, *, 
         ts = _reference_times(sc, t_final, max(2, min(2001, candidates // 5)))  # 1/5 on the reference itself
         cand = _candidates(ball, ts, n, candidates, rng)
         rows = _states(sc, *cand)
-    # -- vectorized over the states, one plant at a time
+    # -- the evaluators: |delta| at many states for one plant, or the exact maximum over the entry-wise box
+    evaluators = [(lab, f, _plant_evaluator(model, plant, law.Lambda))
+                  for lab, f, plant in zip(labels, factors, plants)]
+    partials = None
+    if box is not None and entrywise and box.ranges:
+        partials = entry_partials(box, box.nominal(sc))
+        if partials is not None:
+            evaluators.append((ENTRYWISE, None, lambda rows: box_maximum(model, partials, law.Lambda, rows)[0]))
+    # -- vectorized over the states, one evaluator at a time
     S = rows[0].shape[0]
     best = np.full(n, -1.0)
     where = [(0, 0)] * n
-    per_plant = np.empty((len(plants), n))
-    arg = np.empty((len(plants), n), dtype=int)
-    for p, plant in enumerate(plants):
-        d = np.abs(delta_terms(model, plant, law.Lambda, *rows))
+    per_plant = np.empty((len(evaluators), n))
+    arg = np.empty((len(evaluators), n), dtype=int)
+    for p, (_, _, fn) in enumerate(evaluators):
+        d = fn(rows)
         arg[p] = np.argmax(d, axis=0)
         per_plant[p] = d[arg[p], np.arange(n)]
         for i in np.flatnonzero(per_plant[p] > best):
             best[i], where[i] = per_plant[p, i], (p, int(arg[p, i]))
-    worst = [_worst(best[i], labels[where[i][0]], factors[where[i][0]], None if cand is None else cand[0][where[i][1]],
-                    *(r[where[i][1]] for r in rows)) for i in range(n)]
+    at = [(where[i][0], None if cand is None else cand[0][where[i][1]], tuple(r[where[i][1]] for r in rows))
+          for i in range(n)]
     # -- local refinement from the best candidates of each axis
     evals = 0
     if cand is not None and refine > 0:
+        box_at = len(evaluators) - 1 if partials is not None else None
         for i in range(n):
-            for p in np.argsort(per_plant[:, i])[::-1][:refine]:
-                x0 = np.concatenate([[cand[0][arg[p, i]]], cand[1][arg[p, i]], cand[2][arg[p, i]],
-                                     [cand[3][arg[p, i]], cand[4][arg[p, i]]]])
-                value, x, k = _refine(sc, model, plants[p], law.Lambda, ball, t_final, i, x0)
+            # the best `refine` plants from their best candidates; the box (which dominates every plant at
+            # every state) from its own best candidate and from those of the plants
+            top = [int(p) for p in np.argsort(per_plant[:len(plants), i])[::-1][:refine]]
+            runs = [(p, p) for p in top] + ([] if box_at is None else [(box_at, q) for q in [box_at, *top]])
+            for p, start in runs:
+                c = arg[start, i]
+                x0 = np.concatenate([[cand[0][c]], cand[1][c], cand[2][c], [cand[3][c], cand[4][c]]])
+                value, x, k = _refine(sc, evaluators[p][2], ball, t_final, i, x0)
                 evals += k
                 if value > best[i]:
                     best[i] = value
                     t, nu_t, z, phi, theta = _split(x, n)
                     st = _states(sc, np.array([t]), nu_t[None], z[None], np.array([phi]), np.array([theta]))
-                    worst[i] = _worst(value, labels[p], factors[p], float(t), *(r[0] for r in st))
+                    at[i] = (int(p), float(t), tuple(r[0] for r in st))
+    worst = []
+    for i, (p, t, row) in enumerate(at):
+        lab, f, _ = evaluators[p]
+        if lab == ENTRYWISE:  # the corner of the box at this state
+            one = tuple(np.asarray(r)[None] for r in row)
+            upper = box_maximum(model, partials, law.Lambda, one)[1][0, i]
+            f = corner_factors(model, partials, law.Lambda, one, i, upper)
+        worst.append(_worst(best[i], lab, f, t, *row))
     return RobustBound(beta=best * safety, delta_max=best.copy(), safety=float(safety), worst=tuple(worst),
                        labels=model.labels, ball=ball, spec=box, n_plants=len(plants), n_invalid=invalid,
-                       n_states=S, n_refined=evals,
+                       n_states=S, n_refined=evals, entrywise=partials is not None,
                        settings={"samples": samples, "seed": seed, "candidates": candidates, "refine": refine,
                                  "scenario": sc.name, "source": sc.source, "t_final": t_final})
+
+
+def _plant_evaluator(model, plant, Lambda):
+    return lambda rows: np.abs(delta_terms(model, plant, Lambda, *rows))
 
 
 def _ball(sc, error_ball, dt, n: int) -> ErrorBall:
@@ -524,31 +474,39 @@ def _split(x: np.ndarray, n: int):
     return x[0], x[1:1 + n], x[1 + n:1 + 2 * n], x[1 + 2 * n], x[2 + 2 * n]
 
 
-def _refine(sc, model, plant, Lambda, ball: ErrorBall, t_final: float, axis: int, x0: np.ndarray):
-    """Maximize |delta_axis| from x0 = (t, nu~, z, phi, theta) within the ball (Powell: |.| and |nu| have kinks)."""
+def _refine(sc, evaluate, ball: ErrorBall, t_final: float, axis: int, x0: np.ndarray):
+    """Maximize ``evaluate(rows)[:, axis]`` (|delta_axis| of a plant or over the entry-wise box) from
+    x0 = (t, nu~, z, phi, theta) within the ball: L-BFGS-B with the bounds, its forward-difference
+    gradient evaluated with the value in one vectorized call (1 + d states)."""
     from scipy.optimize import minimize
 
-    n = model.dof
-    bounds = [(0.0, t_final), *[(-a, a) for a in ball.nu_tilde], *[(-b, b) for b in ball.z], ball.phi, ball.theta]
+    n = len(ball.nu_tilde)
+    bounds = np.array([(0.0, t_final), *[(-a, a) for a in ball.nu_tilde], *[(-b, b) for b in ball.z],
+                       ball.phi, ball.theta], dtype=float)
 
-    def f(x):
-        t, nu_t, z, phi, theta = _split(x, n)
-        rows = _states(sc, np.array([t]), nu_t[None], z[None], np.array([phi]), np.array([theta]))
-        return -abs(delta_terms(model, plant, Lambda, *rows)[0, axis])
+    def values(X):
+        t, nu_t, z = X[:, 0], X[:, 1:1 + n], X[:, 1 + n:1 + 2 * n]
+        rows = _states(sc, t, nu_t, z, X[:, 1 + 2 * n], X[:, 2 + 2 * n])
+        return evaluate(rows)[:, axis]
 
-    free = [lo < hi for lo, hi in bounds]
-    x0 = np.clip(x0, [b[0] for b in bounds], [b[1] for b in bounds])
-    if not any(free):
-        return -f(x0), x0, 1
-    idx = np.flatnonzero(free)
+    x0 = np.clip(x0, bounds[:, 0], bounds[:, 1])
+    idx = np.flatnonzero(bounds[:, 0] < bounds[:, 1])
+    if idx.size == 0:
+        return float(values(x0[None])[0]), x0, 1
+    h = 1e-7 * np.maximum(1.0, bounds[idx, 1] - bounds[idx, 0])
+    calls = 0
 
-    def g(y):
-        x = x0.copy()
-        x[idx] = y
-        return f(x)
+    def fg(y):
+        nonlocal calls
+        X = np.repeat(x0[None], 1 + idx.size, axis=0)
+        X[:, idx] = y
+        X[1 + np.arange(idx.size), idx] += h
+        v = -values(X)
+        calls += len(X)
+        return v[0], (v[1:] - v[0]) / h
 
-    res = minimize(g, x0[idx], method="Powell", bounds=[bounds[k] for k in idx],
-                   options={"maxfev": 3000, "xtol": 1e-6, "ftol": 1e-10})
+    res = minimize(fg, x0[idx], jac=True, method="L-BFGS-B", bounds=bounds[idx],
+                   options={"maxiter": 200, "ftol": 1e-12, "gtol": 1e-10})
     x = x0.copy()
-    x[idx] = np.clip(res.x, [bounds[k][0] for k in idx], [bounds[k][1] for k in idx])
-    return -f(x), x, int(res.nfev)
+    x[idx] = np.clip(res.x, bounds[idx, 0], bounds[idx, 1])
+    return float(values(x[None])[0]), x, calls

@@ -115,7 +115,12 @@ def _factors(f: dict) -> str:
         return "(nominal)"
     parts = []
     for k, v in f.items():
-        parts.append(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}")
+        if isinstance(v, float):
+            parts.append(f"{k} {v:.4g}")
+        elif isinstance(v, dict):  # a box corner: one factor per matrix entry
+            parts.append(f"{k} {{" + ", ".join(f"{ij}: {x:.4g}" for ij, x in v.items()) + "}")
+        else:
+            parts.append(f"{k} {v}")
     return ", ".join(parts)
 
 
@@ -139,8 +144,10 @@ def _factors(f: dict) -> str:
 @click.option("--refine", type=click.IntRange(min=0), default=3, show_default=True,
               help="Best candidates per axis refined by a local search.")
 @click.option("--dt", type=click.FloatRange(min=0.0, min_open=True), help="Step of the nominal run (s).")
+@click.option("--entrywise/--no-entrywise", default=True, show_default=True,
+              help="Also take the exact maximum over the entry-wise box (each matrix entry its own factor).")
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True, help="Scenario file to write (TOML).")
-def robust_bound_cmd(scenario, spec, around, samples, seed, safety, ball, candidates, refine, dt, out):
+def robust_bound_cmd(scenario, spec, around, samples, seed, safety, ball, candidates, refine, dt, entrywise, out):
     """Bound the error terms of (37) over an uncertainty box; write SCENARIO with [controller] beta to OUT.
 
     For the controller's model (the hats) and the plants of the box (its vertices
@@ -157,13 +164,15 @@ def robust_bound_cmd(scenario, spec, around, samples, seed, safety, ball, candid
     _writable(out, str(_config.resolve("scenarios", scenario)))  # before the work, not after
     result = robust_bound(sc, spec, samples=samples, seed=seed, safety=safety,
                           error_ball=parse_error_ball(ball, sc.plant.dof), around=around, candidates=candidates,
-                          refine=refine, dt=dt)
+                          refine=refine, dt=dt, entrywise=entrywise)
     words = ["quasivel", "robust-bound", scenario]
     for opt, v in (("--uncertainty", spec), ("--around", around), ("--samples", samples), ("--seed", seed),
                    ("--safety", safety), ("--error-ball", ball), ("--candidates", candidates), ("--refine", refine),
                    ("--dt", dt), ("--out", out)):
         if v is not None:
             words += [opt, str(v)]
+    if not entrywise:
+        words.insert(-2, "--no-entrywise")
     path = write_robust_scenario(result, out, command=shlex.join(words))
     for line in summary_lines(result):
         click.echo(line)
@@ -178,8 +187,9 @@ def summary_lines(result: RobustBound) -> list[str]:
     result : RobustBound
     """
     s = result.settings
+    exact = " and the entry-wise box (exact per state)" if result.entrywise else ""
     L = [f"{s['scenario']}: box {result.spec.describe() if result.spec else 'given plants'}; "
-         f"{result.n_plants} plants ({result.n_invalid} invalid draws skipped) x {result.n_states} states, "
+         f"{result.n_plants} plants ({result.n_invalid} invalid draws skipped){exact} x {result.n_states} states, "
          f"{result.n_refined} refinement evaluations",
          f"states: reference on [0, {s['t_final']:g}] s, "
          + (result.ball.describe() if result.ball else "given")]
@@ -247,7 +257,8 @@ def write_robust_scenario(result: RobustBound, out, *, command: str | None = Non
         header.append(f"#   {command}")
     header += [
         f"# Box: {result.spec.describe()}; {result.n_plants} plants (vertices and {s['samples']} samples, seed "
-        f"{s['seed']}), {result.n_invalid} invalid skipped.",
+        f"{s['seed']}), {result.n_invalid} invalid skipped"
+        + ("; and the entry-wise box, exact per state." if result.entrywise else "."),
         f"# States: reference on [0, {s['t_final']:g}] s, {result.ball.describe() if result.ball else 'given'}.",
         "# max |delta_i|: " + ", ".join(f"{lab} {d:.6g}" for lab, d in zip(result.labels, result.delta_max)),
         "# `quasivel sweep THIS_FILE` draws its plants from the [uncertainty] box below (the certificate sweep).",
