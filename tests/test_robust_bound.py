@@ -307,13 +307,11 @@ def test_cli_prints_each_axis_and_writes_the_scenario(written):
 
 
 def test_written_scenario_loads_and_sweeps_over_the_same_box(written, tmp_path):
-    from quasivel import scenarios
-
-    if "beta" not in Path(scenarios.__file__).read_text():
-        pytest.xfail("[controller] beta is not a scenario key yet (helper F1)")
     out, _ = written
     sc = qv.load_scenario(out)
-    assert np.all(np.asarray(sc.controller.beta) > 0) and sc.uncertainty.around == "model"
+    np.testing.assert_array_equal(sc.controller.beta, tomllib.loads(out.read_text())["controller"]["beta"])
+    assert np.all(sc.controller.beta > 0) and sc.uncertainty.around == "model"
+    assert sc.uncertainty == parse_spec("mass=0.4..1.1,around=model")
     s = sw.run_sweep(out, 2, 0, None, tmp_path / "cert.sqlite", dt=0.05, t_final=2.0, progress=False)
     assert "around=model" in swr.read_sweep(s.path).meta["spec"]
 
