@@ -340,3 +340,30 @@ def test_summary_and_comparison_row_report_the_new_metrics():
     row = qm.comparison_row(r, c)
     assert row["tau_variation_u"] == pytest.approx(qm.tau_variation(r)[0])
     assert row["max_abs_s_xi_last_10s_r"] == pytest.approx(qm.max_abs_s_xi_after(r, c, 2.0)[5])
+
+
+def test_sweep_stores_and_reports_the_certificate_metrics(tmp_path):
+    from helpers import builtin_dict, write
+
+    from quasivel import sweep as sw
+    from quasivel import sweep_results as swr
+    from quasivel.sweep_cli import write_sweep_report
+
+    d = builtin_dict("scenarios", "case3")
+    d["controller"]["beta"] = [200.0, 200.0, 200.0, 50.0, 50.0, 50.0]
+    d["controller"]["boundary_layer"] = 0.05
+    path = tmp_path / "s.sqlite"
+    sw.run_sweep(str(write(tmp_path / "robust.toml", d)), 4, 3, "mass=0.2,damping=0.2", path, dt=0.02,
+                 t_final=12.0, chunk_size=4, progress=False, controllers="gvc,slotine_li")
+    t = swr.read_sweep(path)
+    for m in ("tau_variation", "max_abs_s_xi_last_10s", "max_abs_z"):
+        assert t.metrics[m].shape == (len(t), 6) and np.all(np.isfinite(t.metrics[m][t.status == "ok"])), m
+    r = int(np.flatnonzero(t.mask("gvc", "ok"))[0])
+    res = swr.rerun(path, int(t.sample[r]), "gvc")
+    np.testing.assert_allclose(t.metrics["max_abs_z"][r], qm.max_abs_z(res), rtol=1e-12)
+    np.testing.assert_allclose(t.metrics["tau_variation"][r], qm.tau_variation(res), rtol=1e-12)
+    sc = qv.load_scenario(tmp_path / "robust.toml")
+    np.testing.assert_allclose(t.metrics["max_abs_s_xi_last_10s"][r],
+                               qm.max_abs_s_xi_after(res, sc.controller, 2.0), rtol=1e-12)
+    md = write_sweep_report(path, tmp_path / "rep", max_runs=0).read_text()
+    assert "## Convergence and chattering" in md and "| u [N/s] |" in md and "| p [rad] |" in md

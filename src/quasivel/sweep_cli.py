@@ -330,9 +330,15 @@ def _params_text(params: dict) -> str:
     return "; ".join(out) if out else "nominal"
 
 
+#: Units of the certificate's metrics in the report: the chattering measure, |s_xi| and |z|.
+_METRIC_UNITS = {"tau_variation": {6: ("N/s",) * 3 + ("N m/s",) * 3, 3: ("N/s", "N/s", "N m/s")},
+                 "max_abs_z": {6: ("m",) * 3 + ("rad",) * 3, 3: ("m", "m", "rad")}}
+
+
 def _distribution_table(table: SweepTable, m: str) -> list[str]:
     names = table.controllers
     n = int(table.meta["dof"])
+    units = _METRIC_UNITS.get(m, {}).get(n, _UNITS[n])
     head = "| axis | " + " | ".join(f"{c} median | {c} 95 % | {c} max" for c in names) + " |"
     lines = [head, "|---|" + "---:|" * (3 * len(names))]
     for i in range(n):
@@ -341,7 +347,7 @@ def _distribution_table(table: SweepTable, m: str) -> list[str]:
             v = _values(table, m, c)[:, i]
             v = v[np.isfinite(v)]
             cells += [_fmt(np.median(v)), _fmt(np.quantile(v, 0.95)), _fmt(v.max())] if v.size else ["-"] * 3
-        lines.append(f"| {table.labels[i]} [{_UNITS[n][i]}] | " + " | ".join(cells) + " |")
+        lines.append(f"| {table.labels[i]} [{units[i]}] | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -388,6 +394,15 @@ def _markdown(table: SweepTable, envelopes: dict, note: str | None, figures: lis
     L += _distribution_table(table, "rms_last_10s")
     L += ["", "## |Velocity error| at t_final", ""]
     L += _distribution_table(table, "final_error")
+    L += ["", "## Convergence and chattering (the certificate of (37))", "",
+          "Max |s_xi| over the last 10 s (`s_xi = Upsilon^-1 (nu~ + Lambda z)`, Upsilon = I for laws without one): "
+          "with beta of (37) dominating the model errors it ends inside the boundary layer. Over the `ok` runs.", ""]
+    L += _distribution_table(table, "max_abs_s_xi_last_10s")
+    L += ["", "Max |z| over the run (z bounded):", ""]
+    L += _distribution_table(table, "max_abs_z")
+    L += ["", "The chattering measure, total variation of the applied tau per second "
+          "(`sum_k |tau_k - tau_(k-1)| / T`), which the boundary layer trades against accuracy:", ""]
+    L += _distribution_table(table, "tau_variation")
     L += ["", "## Error envelopes", ""]
     if envelopes:
         for c, env in envelopes.items():

@@ -114,7 +114,9 @@ def read_sweep(path) -> SweepTable:
             raise ConfigError("is a SQLite file but not a quasivel sweep (no meta/runs tables)", source=str(path))
         meta = read_meta(con)
         order = {c: k for k, c in enumerate(meta["controllers"].split(","))}
-        rows = con.execute(f"SELECT {', '.join(RUN_COLUMNS)} FROM runs ORDER BY sample").fetchall()
+        have = {r[1] for r in con.execute("PRAGMA table_info(runs)")}  # a file of an older layout lacks metrics
+        cols = ", ".join(c if c in have else f"NULL AS {c}" for c in RUN_COLUMNS)
+        rows = con.execute(f"SELECT {cols} FROM runs ORDER BY sample").fetchall()
     except sqlite3.DatabaseError as exc:
         raise ConfigError(f"cannot read: {exc}", source=str(path)) from None
     finally:

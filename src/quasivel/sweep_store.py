@@ -40,8 +40,9 @@ __all__ = [
     "check_sqlite", "tables", "read_meta", "open_for_sweep", "commit", "checkpoint", "done_count", "plan_chunks",
 ]
 
-#: Version of the database layout, stored in ``meta``.
-SCHEMA_VERSION = 2
+#: Version of the database layout, stored in ``meta`` (3: the metrics ``tau_variation``,
+#: ``max_abs_s_xi_last_10s`` and ``max_abs_z`` of the robustness certificate).
+SCHEMA_VERSION = 3
 #: Per-axis metrics (JSON arrays of n numbers in ``runs``), as in :mod:`quasivel.batch`.
 AXIS_METRICS = tuple(_kernel.AXIS_METRICS)
 #: Scalar metrics (REAL columns in ``runs``).
