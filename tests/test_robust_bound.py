@@ -379,6 +379,14 @@ def test_sweep_around_the_model_draws_around_the_controllers_model(tmp_path):
     assert r.exit_code == 0, r.output
     np.testing.assert_array_equal(swr.read_sweep(tmp_path / "c.sqlite").metrics["final_error"],
                                   tm.metrics["final_error"])
+    # a file of one box is not resumed around the other vehicle
+    with pytest.raises(qv.ConfigError, match="uncertainty SPEC"):
+        sw.run_sweep("case2", 2, 4, "mass=0.1", model.path, around="plant", **kw)
+    with pytest.raises(qv.ConfigError, match="uncertainty SPEC"):
+        sw.run_sweep("case2", 2, 4, "mass=0.1", plant.path, around="model", **kw)
+    with pytest.raises(qv.ConfigError) as info:
+        sw.run_sweep("case2", 2, 4, "mass=0.1", tmp_path / "x.sqlite", around="body", **kw)
+    assert info.value.key == "around"
 
 
 # ----------------------------------------------------------------------------- the entry-wise box
