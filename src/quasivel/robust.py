@@ -26,6 +26,7 @@ the theorem.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -181,8 +182,11 @@ def _box_plants(spec: UncertaintySpec, nominal: Vehicle, samples: int, seed: int
     """Vertices, then samples 0..samples-1 drawn as the sweep draws them; (plants, labels, factors, n_invalid)."""
     if not spec.ranges:
         return [nominal], ["nominal"], [{}], 0
+    # a matrix that is all zero stays zero (the airship's D_lin): its bounds would only repeat the vertices
+    inert = {k: None for k in spec.ranges if k not in ("mass", "buoyancy", "r_g", "r_b", "inertia")
+             and not np.any(getattr(nominal, k))}
     plants, labels, factors, invalid = [], [], [], 0
-    for k, values in enumerate(spec.vertices()):
+    for k, values in enumerate(dataclasses.replace(spec, **inert).vertices()):
         v, params, status = spec.at(nominal, values)
         if v is None:
             invalid += 1
