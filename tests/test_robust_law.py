@@ -367,3 +367,26 @@ def test_sweep_stores_and_reports_the_certificate_metrics(tmp_path):
                                qm.max_abs_s_xi_after(res, sc.controller, 2.0), rtol=1e-12)
     md = write_sweep_report(path, tmp_path / "rep", max_runs=0).read_text()
     assert "## Convergence and chattering" in md and "| u [N/s] |" in md and "| p [rad] |" in md
+
+
+def test_tune_searches_beta_when_the_scenario_has_one_and_holds_the_boundary_layer(tmp_path):
+    from helpers import builtin_dict, write
+
+    from quasivel.tune import tune
+    from quasivel.tune_cli import write_tuned_scenario
+    from quasivel.tune_space import parametrization
+
+    d = builtin_dict("scenarios", "case3")
+    assert "beta" not in {g for g, _ in parametrization(qv.load_scenario("case3"), "gvc").params}
+    d["controller"]["beta"] = [20.0, 20.0, 20.0, 5.0, 5.0, 5.0]
+    d["controller"]["boundary_layer"] = 0.05
+    d["t_final"] = 10.0
+    sc = qv.load_scenario(write(tmp_path / "robust.toml", d))
+    param = parametrization(sc, "gvc")
+    assert {g for g, _ in param.params} == {"k_D", "k_I", "Lambda", "beta"}
+    np.testing.assert_array_equal(param.fixed["boundary_layer"], [0.05] * 6)
+    res = tune(sc, "gvc", maxiter=1, popsize=2, dt=0.02, seed=1)
+    assert res.cost <= res.initial_cost
+    tuned = qv.load_scenario(write_tuned_scenario(res, tmp_path / "tuned.toml"))
+    np.testing.assert_allclose(tuned.controller.beta, res.gains["beta"], rtol=1e-12)
+    np.testing.assert_array_equal(tuned.controller.boundary_layer, [0.05] * 6)

@@ -36,8 +36,8 @@ TINY = {"maxiter": 3, "popsize": 5}  # 6 factors -> 30 candidates per generation
 
 # ----------------------------------------------------------------------------- pieces
 def test_gain_names_are_the_dataclass_fields_but_model_and_tau_max():
-    assert tn.gain_names(qv.GVCController) == ("k_D", "k_I", "Lambda")
-    assert tn.gain_names(qv.SlotineLiController) == ("k_D", "k_I", "Lambda")
+    assert tn.gain_names(qv.GVCController) == ("k_D", "k_I", "Lambda", "beta", "boundary_layer")
+    assert tn.gain_names(qv.SlotineLiController) == ("k_D", "k_I", "Lambda", "beta", "boundary_layer")
 
 
 def test_groups_cover_every_axis_once():

@@ -26,6 +26,9 @@ __all__ = ["DEFAULT_GROUPS", "DIGITS", "Parametrization", "law_class", "parametr
 DEFAULT_GROUPS = {6: "uvw,pqr", 3: "uv,r"}
 #: Significant digits of the tuned gains (the written file holds exactly the evaluated gains).
 DIGITS = 6
+#: Parameters never searched: the boundary layer trades chattering against accuracy, and the
+#: tracking cost sees only the accuracy (it would always shrink the layer).
+HELD = ("boundary_layer",)
 
 
 # ----------------------------------------------------------------------------- the gains
@@ -200,7 +203,9 @@ def parametrization(scenario: Scenario, controller: str, groups: str | None = No
     ``[controllers.<name>]`` table, or gains matched in bandwidth to its GVC law.
     Every parameter of :func:`gain_names` whose start is positive (a scalar or one
     entry per axis) is searched; the others (flags such as ``anti_windup``, a
-    gain with a zero entry such as the PID's default ``K_D = 0``) are held.
+    gain with a zero entry such as the PID's default ``K_D = 0``) are held. So the
+    robust term's ``beta`` of (37) is searched when the scenario gives one (> 0 on
+    every axis); its ``boundary_layer`` is always held (:data:`HELD`).
 
     Parameters
     ----------
@@ -224,7 +229,7 @@ def parametrization(scenario: Scenario, controller: str, groups: str | None = No
     base, fixed = {}, {}
     for g in gain_names(law):
         value = getattr(start, g, None)
-        v = _positive_values(value, n)
+        v = None if g in HELD else _positive_values(value, n)
         if v is not None:
             base[g] = v
         elif value is not None:
