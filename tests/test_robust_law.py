@@ -390,3 +390,32 @@ def test_tune_searches_beta_when_the_scenario_has_one_and_holds_the_boundary_lay
     tuned = qv.load_scenario(write_tuned_scenario(res, tmp_path / "tuned.toml"))
     np.testing.assert_allclose(tuned.controller.beta, res.gains["beta"], rtol=1e-12)
     np.testing.assert_array_equal(tuned.controller.boundary_layer, [0.05] * 6)
+
+
+def test_run_summary_and_compare_csv_carry_the_certificate_metrics(tmp_path):
+    import csv
+    import json
+
+    from helpers import builtin_dict, write
+
+    from quasivel.compare import write_comparison
+    from quasivel.report import write_run
+
+    d = builtin_dict("scenarios", "case3")
+    d["controller"]["beta"] = [200.0, 200.0, 200.0, 50.0, 50.0, 50.0]
+    d["controller"]["boundary_layer"] = 0.05
+    d["t_final"], d["dt"] = 12.0, 0.01
+    sc = qv.load_scenario(write(tmp_path / "robust.toml", d))
+    result, _ = write_run(sc, tmp_path / "run", plots=False)
+    axes = json.loads((tmp_path / "run" / "summary.json").read_text())["axes"]
+    np.testing.assert_allclose([axes[a]["max_abs_s_xi_last_10s"] for a in result.labels],
+                               qm.max_abs_s_xi_after(result, sc.controller, 2.0), rtol=1e-12)
+    np.testing.assert_allclose([axes[a]["tau_variation"] for a in result.labels], qm.tau_variation(result), rtol=1e-12)
+    write_comparison(sc, tmp_path / "cmp", names=("gvc", "slotine_li"), plots=False)
+    rows = {r["controller"]: r for r in csv.DictReader(open(tmp_path / "cmp" / "metrics.csv"))}
+    assert float(rows["gvc"]["tau_variation_u"]) == pytest.approx(qm.tau_variation(result)[0], rel=1e-12)
+    assert all(float(rows[c]["max_abs_s_xi_last_10s_u"]) >= 0 for c in rows)
+    # Slotine-Li takes the GVC gains as they are, the robust term's included
+    sl = sc.controller_for("slotine_li")
+    np.testing.assert_array_equal(sl.beta, sc.controller.beta)
+    np.testing.assert_array_equal(sl.boundary_layer, sc.controller.boundary_layer)

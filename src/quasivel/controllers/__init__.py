@@ -91,7 +91,8 @@ def matched_controller(name: str, gvc: GVCController, nu_bar=None):
     """Controller ``name`` with default gains matched in per-axis bandwidth to ``gvc`` (same model, limits).
 
     The damping is linearized at the typical speed ``nu_bar`` (e.g. the mean |nu_d|).
-    Slotine-Li (38) takes the GVC gains themselves, as in the paper's Sec. 3.3.
+    Slotine-Li (38) takes the GVC gains themselves, as in the paper's Sec. 3.3, with the
+    robust term's ``beta`` and ``boundary_layer`` (applied to ``s`` instead of ``s_xi``).
 
     Parameters
     ----------
@@ -106,7 +107,8 @@ def matched_controller(name: str, gvc: GVCController, nu_bar=None):
     if cls is GVCController:
         return gvc
     if cls is SlotineLiController:
-        return SlotineLiController(gvc.model, gvc.k_D, gvc.k_I, gvc.Lambda, tau_max=gvc.tau_max)
+        return SlotineLiController(gvc.model, gvc.k_D, gvc.k_I, gvc.Lambda, tau_max=gvc.tau_max, beta=gvc.beta,
+                                   boundary_layer=gvc.boundary_layer)
     if not hasattr(cls, "matched_to"):
         raise ConfigError(f"controller '{name}' has no default gains: give them in [controllers.{name}]")
     return cls.matched_to(gvc, nu_bar=nu_bar)
