@@ -324,7 +324,8 @@ def robust_bound(scenario, spec: UncertaintySpec | str | Path | None = None, *, 
     candidates : int
         Candidate states per plant (the first are the reference with zero error at every time).
     refine : int
-        Best candidates per axis refined by a local search (0: none).
+        Best distinct candidate states per axis refined by a local search, each with its worst plant
+        (and the entry-wise box from its own best ones as well); 0: none.
     dt : float, optional
         Step of the nominal run (s); default the scenario's.
     plants : sequence of Vehicle, optional
@@ -399,14 +400,16 @@ def robust_bound(scenario, spec: UncertaintySpec | str | Path | None = None, *, 
     S = rows[0].shape[0]
     best = np.full(n, -1.0)
     where = [(0, 0)] * n
-    per_plant = np.empty((len(evaluators), n))
-    arg = np.empty((len(evaluators), n), dtype=int)
+    K = min(max(refine, 1), S)
+    top_c = np.empty((len(evaluators), K, n), dtype=int)  # per evaluator and axis, its K best candidates
+    top_v = np.empty((len(evaluators), K, n))
     for p, (_, _, fn) in enumerate(evaluators):
         d = fn(rows)
-        arg[p] = np.argmax(d, axis=0)
-        per_plant[p] = d[arg[p], np.arange(n)]
-        for i in np.flatnonzero(per_plant[p] > best):
-            best[i], where[i] = per_plant[p, i], (p, int(arg[p, i]))
+        c = np.argpartition(-d, K - 1, axis=0)[:K] if K < S else np.argsort(-d, axis=0)
+        top_c[p], top_v[p] = c, np.take_along_axis(d, c, axis=0)
+        j = np.argmax(top_v[p], axis=0)
+        for i in np.flatnonzero(top_v[p, j, np.arange(n)] > best):
+            best[i], where[i] = top_v[p, j[i], i], (p, int(top_c[p, j[i], i]))
     at = [(where[i][0], None if cand is None else cand[0][where[i][1]], tuple(r[where[i][1]] for r in rows))
           for i in range(n)]
     # -- local refinement from the best candidates of each axis
@@ -414,12 +417,19 @@ def robust_bound(scenario, spec: UncertaintySpec | str | Path | None = None, *, 
     if cand is not None and refine > 0:
         box_at = len(evaluators) - 1 if partials is not None else None
         for i in range(n):
-            # the best `refine` plants from their best candidates; the box (which dominates every plant at
-            # every state) from its own best candidate and from those of the plants
-            top = [int(p) for p in np.argsort(per_plant[:len(plants), i])[::-1][:refine]]
-            runs = [(p, p) for p in top] + ([] if box_at is None else [(box_at, q) for q in [box_at, *top]])
-            for p, start in runs:
-                c = arg[start, i]
+            # the `refine` best distinct candidate states of the plants, each with its best plant; the box
+            # (which dominates every plant at every state) from those and from its own best ones
+            pairs = sorted(((top_v[p, k, i], p, int(top_c[p, k, i])) for p in range(len(plants)) for k in range(K)),
+                           reverse=True)
+            runs, seen = [], {}
+            for _, p, c in pairs:
+                if c not in seen and len(runs) < refine:
+                    runs.append((p, c))
+                    seen[c] = None
+            if box_at is not None:
+                own = [int(c) for c in top_c[box_at, np.argsort(-top_v[box_at, :, i]), i]]
+                runs += [(box_at, c) for c in dict.fromkeys([*own, *seen])]
+            for p, c in runs:
                 x0 = np.concatenate([[cand[0][c]], cand[1][c], cand[2][c], [cand[3][c], cand[4][c]]])
                 value, x, k = _refine(sc, evaluators[p][2], ball, t_final, i, x0)
                 evals += k

@@ -142,7 +142,7 @@ def _factors(f: dict) -> str:
 @click.option("--candidates", type=click.IntRange(min=1), default=20000, show_default=True,
               help="Candidate states per plant.")
 @click.option("--refine", type=click.IntRange(min=0), default=3, show_default=True,
-              help="Best candidates per axis refined by a local search.")
+              help="Best distinct candidate states per axis refined by a local search.")
 @click.option("--dt", type=click.FloatRange(min=0.0, min_open=True), help="Step of the nominal run (s).")
 @click.option("--entrywise/--no-entrywise", default=True, show_default=True,
               help="Also take the exact maximum over the entry-wise box (each matrix entry its own factor).")
