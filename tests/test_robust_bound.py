@@ -333,7 +333,13 @@ def test_cli_rewrites_a_vehicle_path_for_the_new_folder(tmp_path):
 def test_cli_errors_are_one_line(tmp_path):
     out = tmp_path / "o.toml"
     base = ("robust-bound", "case3", "--samples", 0, "--candidates", 10, "--dt", 0.05, "--out", out)
-    _one_line_error(_cli(*base, "--uncertainty", "mass=0.1:normal"), "'mass'", "no bounds")
+    _one_line_error(_cli(*base, "--uncertainty", "mass=0.1:normal"), "--uncertainty: key 'mass'", "no bounds")
+    spec = write(tmp_path / "n.toml", "[uncertainty]\nmass = { normal = 0.1 }\n")
+    _one_line_error(_cli(*base, "--uncertainty", spec), f"{spec}: key 'uncertainty.mass'", "no bounds")
+    d = builtin_dict("scenarios", "case3")
+    d["uncertainty"] = {"added_mass": {"normal": 0.1}}
+    sc = write(tmp_path / "sc.toml", d)
+    _one_line_error(_cli("robust-bound", sc, "--out", out), f"{sc}: key 'uncertainty.added_mass'", "no bounds")
     _one_line_error(_cli(*base, "--uncertainty", "mass=2..1"), "'mass'", "low <= high")
     _one_line_error(_cli(*base, "--error-ball", "nu=abc"), "--error-ball", "'nu'")
     _one_line_error(_cli(*base, "--error-ball", "0.5"), "--error-ball", ">= 1")

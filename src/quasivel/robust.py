@@ -373,6 +373,17 @@ def robust_bound(scenario, spec: UncertaintySpec | str | Path | None = None, *, 
         if around is not None and around not in ("plant", "model"):
             raise ConfigError(f"must be plant or model, got {around!r}", key="around")
         box = box.with_around(around or box.around or "model")
+        try:
+            box.bounds()  # a normal range has none
+        except ConfigError as exc:
+            if isinstance(spec, UncertaintySpec):
+                raise
+            if spec is None:  # the scenario's [uncertainty] table (or the default SPEC)
+                raise exc.located(sc.source if sc.uncertainty else "the default SPEC", "uncertainty") from None
+            text = str(spec)
+            if text.endswith(".toml") or Path(text).is_file():
+                raise exc.located(text, "uncertainty") from None
+            raise exc.located("--uncertainty") from None
         plants, labels, factors, invalid = _box_plants(box, box.nominal(sc), samples, seed)
         if not plants:
             raise ConfigError("no vertex and no sample of the box is a valid vehicle", key="uncertainty")
