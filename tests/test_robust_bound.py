@@ -495,3 +495,16 @@ def test_the_entrywise_box_only_raises_the_bound_and_names_its_corner():
     corners = [w for w in with_box.worst if w.plant == robust.ENTRYWISE]
     assert corners and all(set(w.factors) == {"inertia", "added_mass"} for w in corners)
     assert not robust.robust_bound(sc, "r_g=0.01", **kw).entrywise  # not affine: vertices and samples only
+
+
+def test_a_diverging_nominal_run_says_how_to_skip_it(tmp_path):
+    from helpers import diverging_scenario
+
+    sc = diverging_scenario(tmp_path)
+    r = _cli("robust-bound", sc, "--uncertainty", "mass=0.1", "--samples", 0, "--candidates", 20, "--out",
+             tmp_path / "o.toml")
+    assert r.exit_code == 3 and len(r.output.strip().splitlines()) == 1, r.output
+    assert "sizes the error ball" in r.output and "--error-ball" in r.output
+    r = _cli("robust-bound", sc, "--uncertainty", "mass=0.1", "--samples", 0, "--candidates", 20, "--refine", 0,
+             "--error-ball", "nu=0.1;z=0.1;phi=-0.1..0.1;theta=-0.1..0.1", "--out", tmp_path / "o.toml")
+    assert r.exit_code == 0, r.output

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, SimulationError
 from .kinematics import PITCH_SINGULARITY_MARGIN
 from .robust_terms import (box_maximum, coriolis_times, corner_factors, damping_times, delta_terms,
                            entry_partials, restoring_many)
@@ -205,7 +205,12 @@ def _box_plants(spec: UncertaintySpec, nominal: Vehicle, samples: int, seed: int
 def _default_ball(scenario, margin: float, dt, given: dict) -> ErrorBall:
     """The ball from the scenario's own closed-loop run: ``margin`` x its envelope (|nu~|, |z|, phi, theta)."""
     n = scenario.plant.dof
-    res = scenario.simulate(dt=dt, log_every=1)
+    try:
+        res = scenario.simulate(dt=dt, log_every=1)
+    except SimulationError as exc:
+        raise SimulationError(f"{exc}; this run sizes the error ball: give it explicitly (--error-ball "
+                              "'nu=...;z=...;phi=lo..hi;theta=lo..hi') to skip it", time=exc.time,
+                              quantity=exc.quantity) from None
     nu_t = margin * np.max(np.abs(res.error), axis=0)
     z = margin * np.max(np.abs(res.z), axis=0)
     att = {}
