@@ -1,8 +1,11 @@
-"""Compiled closed-loop kernel: plant (1)-(2), control law (28)/(34), reference, fixed-step RK4.
+"""Compiled closed-loop kernel: plant (1)-(2), control law (28)/(34) with the robust term of (37), reference, RK4.
 
 Flat numba code with no allocation per step. The readable API is in
 :mod:`quasivel.simulate`, :mod:`quasivel.vehicle` and :mod:`quasivel.controllers`,
 whose NumPy forms are the independent oracles these functions are tested against.
+The per-run metrics of a batch are accumulated by :mod:`quasivel._kernel_metrics`
+(inlined here: after editing that module, touch this file so that numba's disk cache
+recompiles the entry points).
 
 Data layout (n = 3 or 6 degrees of freedom; every block row-major):
 
