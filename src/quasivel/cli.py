@@ -188,12 +188,13 @@ def scenarios():
 
 
 # commands defined in their own modules (each imports its heavy parts only when it runs)
-from .sweep_cli import sweep, sweep_report  # noqa: E402
+from .sweep_cli import certificate, sweep, sweep_report  # noqa: E402
 from .tune_cli import tune  # noqa: E402
 from .robust_cli import robust_bound_cmd  # noqa: E402
 
 main.add_command(sweep)
 main.add_command(sweep_report, name="sweep-report")
+main.add_command(certificate)
 main.add_command(tune)
 main.add_command(robust_bound_cmd)
 

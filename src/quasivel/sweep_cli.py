@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import click
 import numpy as np
 
+from .certificate import DEFAULT_TOLERANCE
 from .errors import ConfigError
 from .uncertainty import ABSOLUTE, parse_spec
 
@@ -29,7 +30,7 @@ if TYPE_CHECKING:  # matplotlib and the sweep engine load when a command runs, n
 
     from .sweep_results import SweepTable
 
-__all__ = ["sweep", "sweep_report", "write_sweep_report", "HISTOGRAM_METRICS"]
+__all__ = ["sweep", "sweep_report", "certificate", "write_sweep_report", "HISTOGRAM_METRICS"]
 
 _positive = click.FloatRange(min=0.0, min_open=True)
 EXIT_INTERRUPTED = 130
@@ -127,6 +128,38 @@ def sweep_report(results, out, max_runs, worst):
     """Envelopes, histograms and worst runs of the sweep in RESULTS, into OUT/report.md."""
     path = write_sweep_report(results, out, max_runs=max_runs, worst=worst)
     click.echo(f"wrote {path}")
+
+
+@click.command()
+@click.argument("scenario")
+@click.option("--samples", type=_Count(), required=True, help="Number of sampled plants of the box.")
+@click.option("--seed", type=click.IntRange(min=0), required=True, help="Seed of the draws (both sweeps).")
+@click.option("--dt", type=_positive, help="RK4 step (s), overrides the scenario.")
+@click.option("--t-final", type=_positive, help="Horizon (s), overrides the scenario.")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Local worker processes.")
+@click.option("--tolerance", type=_positive, default=DEFAULT_TOLERANCE, show_default=True,
+              help="Bound on max |s_xi_i| over the last 10 s on an axis without a boundary layer.")
+@click.option("--out", "out", type=click.Path(path_type=Path), required=True,
+              help="Folder: nobeta.toml, robust.sqlite, nobeta.sqlite, certificate.md.")
+def certificate(scenario, samples, seed, dt, t_final, workers, tolerance, out):
+    """The certificate of (37): sweep SCENARIO (with beta) and the same scenario without beta over its box.
+
+    SCENARIO is a file with [controller] beta and an [uncertainty] box, as
+    `quasivel robust-bound` writes. The verdict (every run ok, max |s_xi| over the
+    last 10 s within the boundary layer, z bounded) and the two sweeps side by side
+    go to OUT/certificate.md. Running it again resumes both sweeps. See docs/robustness.md.
+    """
+    from .certificate import run_certificate
+
+    try:
+        v, _cmp, path = run_certificate(scenario, samples, seed, out, dt=dt, t_final=t_final, workers=workers,
+                                        tolerance=tolerance, progress=True)
+    except KeyboardInterrupt:
+        click.echo(f"quasivel: interrupted; finished chunks are saved in {out}; run the same command to resume",
+                   err=True)
+        sys.exit(EXIT_INTERRUPTED)
+    state = "holds" if v.holds else f"fails in {len(v.failures)} of {v.runs} runs"
+    click.echo(f"certificate {state}: {v.runs} runs with beta; wrote {path}")
 
 
 # ----------------------------------------------------------------------------- the report

@@ -70,7 +70,7 @@ IDENTITY = {
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 #: Modules that do not change a run's numbers (left out of the code hash, so editing them keeps a sweep resumable).
 _PRESENTATION = {"cli.py", "compare.py", "plots.py", "report.py", "sweep_cli.py", "sweep_results.py", "tune.py",
-                 "tune_cli.py", "robust.py", "robust_cli.py", "robust_terms.py"}
+                 "tune_cli.py", "robust.py", "robust_cli.py", "robust_terms.py", "certificate.py"}
 _WINDOW = 4096  # samples per query of the plan
 
 
