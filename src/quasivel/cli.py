@@ -55,19 +55,25 @@ def main():
 @click.option("--log-every", type=click.IntRange(min=1), metavar="N",
               help="Log every N-th step (the last is always logged); default the scenario's log_every (1).")
 @click.option("--no-plots", is_flag=True, help="Skip the PNG figures.")
-def run(scenario, out, dt, t_final, log_every, no_plots):
+@click.option("--format", "formats", default="csv", show_default=True, metavar="LIST",
+              help="Trajectory files to write, a comma list of csv, mat (MATLAB 5, scipy.io.loadmat) "
+                   "and parquet: OUT/trajectory.<format> each.")
+def run(scenario, out, dt, t_final, log_every, no_plots, formats):
     """Simulate SCENARIO (a built-in name such as case3, or a TOML file).
 
-    Writes OUT/trajectory.csv, OUT/summary.json and the figures
-    desired_velocities.png, velocity_errors.png, control.png and
+    Writes OUT/trajectory.csv (with --format also trajectory.mat and trajectory.parquet),
+    OUT/summary.json and the figures desired_velocities.png, velocity_errors.png, control.png and
     quasi_velocity_energy.png (K_i = 1/2 N_i xi_i^2, also columns K1..Kn of the CSV).
     """
+    from .io.formats import parse_formats
     from .report import write_run
     from .scenarios import load_scenario
 
+    formats = parse_formats(formats)
     sc = load_scenario(scenario)
     click.echo(f"{sc.name}: {sc.describe_reference()}")
-    _, summary = write_run(sc, out, plots=not no_plots, dt=dt, t_final=t_final, log_every=log_every)
+    _, summary = write_run(sc, out, plots=not no_plots, formats=formats, dt=dt, t_final=t_final,
+                           log_every=log_every)
     worst = max(a["rms_last_10s"] for a in summary["axes"].values())
     click.echo(f"{sc.name}: {summary['t_final']:g} s simulated; worst RMS error over the last 10 s "
                f"{worst:.3g}; final L = {summary['final_lyapunov']:.3g}; wrote {out}/")

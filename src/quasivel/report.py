@@ -71,7 +71,8 @@ def every_kth_sample(result: Result, k: int) -> Result:
     return Result(**arrays, metadata=meta)
 
 
-def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int = 1, **overrides):
+def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int = 1, formats=("csv",),
+              **overrides):
     """Simulate ``scenario`` and write ``trajectory.csv``, ``summary.json`` and figures to ``out_dir``.
 
     On a diverged run the samples logged before the failure are written first
@@ -90,23 +91,28 @@ def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int
         ``quasi_velocity_energy.png``).
     csv_every : int
         Write every k-th logged sample (and the last) to ``trajectory.csv``.
+    formats : sequence of str
+        The trajectory files: ``trajectory.<format>`` for each of ``csv``, ``mat``, ``parquet``
+        (:func:`quasivel.io.formats.write_trajectory`), all from the same ``csv_every``-th samples.
     **overrides
         ``dt``, ``t_final``, ``log_every``, ... of :meth:`Scenario.simulate`.
     """
+    from .io.formats import write_trajectory
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     try:
         result = scenario.simulate(**overrides)
     except SimulationError as exc:
         if exc.partial is not None and len(exc.partial.t):
-            every_kth_sample(exc.partial, csv_every).to_csv(out / "trajectory.csv")
+            write_trajectory(every_kth_sample(exc.partial, csv_every), out, formats)
             (out / "summary.json").write_text(
                 json.dumps({"status": "diverged", "message": str(exc), "time": exc.time,
                             "quantity": exc.quantity}, indent=2)
             )
         raise
     summary = {"status": "ok", **metrics.summary(result, scenario.controller)}
-    every_kth_sample(result, csv_every).to_csv(out / "trajectory.csv")
+    write_trajectory(every_kth_sample(result, csv_every), out, formats)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
         save_figures(result, out)

@@ -1,0 +1,7 @@
+"""Writers of a run's files, one module per file format (:mod:`.mat`, :mod:`.parquet`; :mod:`.formats`
+parses ``quasivel run --format`` and writes the chosen ones).
+
+The CSV and JSON forms stay with :class:`quasivel.Result` (``to_csv``, ``to_json``);
+``Result.to_mat`` and ``Result.to_parquet`` delegate here. Heavy libraries are imported
+inside the writers.
+"""

@@ -1,0 +1,47 @@
+"""``trajectory.parquet``: the columns of ``trajectory.csv`` as an Apache Parquet file (pyarrow).
+
+The columns, their names and order are exactly :meth:`quasivel.Result.columns` (``t``, eta's,
+nu's, ``*_d``, tau's, ``L``, ``K1..Kn``), float64; the run's metadata is stored as JSON under the
+schema metadata key ``quasivel`` (with ``quasivel_version``). Any Parquet reader opens it
+(pandas, polars, DuckDB, Spark, MATLAB's ``parquetread``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_parquet", "METADATA_KEY"]
+
+#: Schema metadata key holding the run's metadata as JSON.
+METADATA_KEY = b"quasivel"
+
+
+def write_parquet(result, path) -> Path:
+    """Write ``result``'s CSV columns to a Parquet file (zstd compression).
+
+    Parameters
+    ----------
+    result : Result
+        The run.
+    path : str or Path
+        The file (overwritten).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from .mat import quasivel_version
+
+    path = Path(path)
+    table = pa.table({k: np.ascontiguousarray(v, dtype=float) for k, v in result.columns().items()})
+    meta = json.dumps({**result.metadata, "quasivel_version": quasivel_version()})
+    table = table.replace_schema_metadata({METADATA_KEY: meta.encode()})
+    pq.write_table(table, path, compression="zstd")
+    return path
