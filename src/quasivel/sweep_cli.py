@@ -158,13 +158,17 @@ def certificate(scenario, samples, seed, dt, t_final, workers, tolerance, out):
         click.echo(f"quasivel: interrupted; finished chunks are saved in {out}; run the same command to resume",
                    err=True)
         sys.exit(EXIT_INTERRUPTED)
-    state = "holds" if v.holds else f"fails in {len(v.failures)} of {v.runs} runs"
-    click.echo(f"certificate {state}: {v.runs} runs with beta; wrote {path}")
+    if v.holds:
+        state = f"holds: all {v.runs} runs with beta ok and converged"
+    else:
+        first = ", ".join(str(f.sample) for f in v.failures[:5]) + (", ..." if len(v.failures) > 5 else "")
+        state = f"fails in {len(v.failures)} of {v.runs} runs with beta (samples {first})"
+    click.echo(f"certificate {state}; wrote {path}")
 
 
 # ----------------------------------------------------------------------------- the report
 def write_sweep_report(results, out_dir, *, max_runs: int = 200, worst: int = 10) -> Path:
-    """Write ``report.md`` and its PNG figures for a sweep file into ``out_dir``.
+    """Write ``report.md``, its PNG figures and ``report.html`` for a sweep file into ``out_dir``.
 
     Figures: ``error_envelopes.png`` (median and 5-95 % band of ``nu_d - nu``
     over up to ``max_runs`` re-simulated ``ok`` runs per controller),
@@ -219,7 +223,40 @@ def write_sweep_report(results, out_dir, *, max_runs: int = 200, worst: int = 10
         figures.append(("Lyapunov function L (30)", _save(fig, out / "hist_lyapunov.png")))
     path = out / "report.md"
     path.write_text(_markdown(table, envelopes, note, figures, worst, Path(results)))
+    _write_html(table, envelopes, note, out / "report.html")
     return path
+
+
+def _write_html(table: SweepTable, envelopes: dict, note: str | None, path: Path) -> Path:
+    """``report.html``: the tables of report.md (the certificate metrics when the file has them) and
+    interactive envelopes and histograms (:func:`quasivel.io.html.write_sweep_page`)."""
+    from .io.html import write_sweep_page
+
+    n = int(table.meta["dof"])
+    names = table.controllers
+    outcomes = ["| status | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
+    for st in ("ok", "diverged", "singular", "invalid"):
+        outcomes.append(f"| {st} | " + " | ".join(str(int(np.sum(table.mask(c, st)))) for c in names) + " |")
+    tables = {"Outcomes": outcomes,
+              "RMS velocity error over the last 10 s (ok runs)": _distribution_table(table, "rms_last_10s"),
+              "|Velocity error| at t_final (ok runs)": _distribution_table(table, "final_error")}
+    certificate = {"max_abs_s_xi_last_10s": "Certificate of (37): max |s_xi| over the last 10 s",
+                   "max_abs_z": "Certificate of (37): max |z| over the run",
+                   "tau_variation": "Certificate of (37): chattering, total variation of tau per second"}
+    for m, title in certificate.items():
+        if m in table.metrics:
+            tables[title] = _distribution_table(table, m)
+    histograms = []
+    for m in HISTOGRAM_METRICS:
+        per = {c: _values(table, m, c) for c in names}
+        if any(np.isfinite(v).any() for v in per.values()):
+            units = _TAU_UNITS[n] if m == "max_abs_tau" else ("-",) * n if m == "saturated_fraction" else _UNITS[n]
+            histograms.append((m, _metric_title(m), per, units))
+    for m in ("final_lyapunov", "max_lyapunov"):
+        per = {c: table.metrics[m][table.mask(c, "ok")] for c in names}
+        if any(np.isfinite(v).any() for v in per.values()):
+            histograms.append((m, f"{m} (Lyapunov function L (30))", per, ("J",)))
+    return write_sweep_page(path, table, envelopes, tables, histograms, note)
 
 
 def _save(fig: Figure, path: Path) -> Path:
