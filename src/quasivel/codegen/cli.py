@@ -1,0 +1,39 @@
+"""``quasivel codegen SCENARIO --out DIR``: the scenario's control law as C (qv_law.h, qv_law.c).
+
+Registered on the main group in :mod:`quasivel.cli`, whose group turns a
+:class:`~quasivel.errors.QuasivelError` into one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+__all__ = ["codegen"]
+
+_KINDS = ("gvc", "slotine_li", "pid", "computed_torque", "smc")
+
+
+@click.command()
+@click.argument("scenario")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Output directory (created): qv_law.h and qv_law.c are written there.")
+@click.option("--controller", type=click.Choice(_KINDS), default=None,
+              help="Generate this controller (its [controllers.NAME] gains, else gains matched to the "
+                   "scenario's GVC law) instead of the scenario's own.")
+def codegen(scenario, out, controller):
+    """Write SCENARIO's control law as dependency-free C99: OUT/qv_law.h and OUT/qv_law.c.
+
+    The controller with its model's constants baked in, tau saturated where the scenario
+    saturates, the robust term of (37) where it has a beta; one qv_law_step per control
+    period (the scenario's control_period, else its dt) computes tau and integrates z.
+    No thruster allocation (quasivel has none yet). See docs/codegen.md.
+    """
+    from ..scenarios import load_scenario
+    from .c_law import control_period, write_c_law
+
+    sc = load_scenario(scenario)
+    h, c = write_c_law(sc, out, controller)
+    click.echo(f"{sc.name}: wrote {h} and {c} ({controller or sc.controller.name} law, {sc.plant.dof} DOF, "
+               f"QV_PERIOD = {control_period(sc):g} s); build with: cc -std=c99 -O2 -c {c} (link with -lm)")
