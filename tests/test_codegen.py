@@ -293,3 +293,24 @@ def test_cli_codegen_bad_scenario_is_one_line(tmp_path):
     assert r.exit_code == 2 and r.output.count("\n") == 1
     assert "bad.toml" in r.output and "controller.Lambda" in r.output and "Traceback" not in r.output
     assert not (tmp_path / "o").exists()
+
+
+def test_docs_contract_is_the_header_and_the_main_loop_compiles(tmp_path):
+    from pathlib import Path
+
+    page = (Path(__file__).parents[1] / "docs" / "codegen.md").read_text()
+    contract, loop = re.findall(r"```c\n(.*?)```", page, flags=re.S)
+    h, c = write_c_law(qv.load_scenario("case3"), tmp_path)
+    header = h.read_text()
+    squash = lambda t: re.sub(r"\s+", " ", t)  # noqa: E731
+    for line in contract.strip().splitlines():
+        if line.startswith("#define"):  # the values are case3's
+            name, value = line.split()[1:3]
+            assert float(re.search(rf"#define {name} (\S+)", header).group(1)) == float(value)
+        elif not line.startswith(" "):
+            decl = line.split(";")[0] if "(" not in line or ");" in line else line
+            assert squash(decl.split("/*")[0].strip()) in squash(header), decl
+    (tmp_path / "main.c").write_text(loop)
+    res = subprocess.run([_gcc(), "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-c", "-I", str(tmp_path),
+                          str(tmp_path / "main.c"), "-o", str(tmp_path / "main.o")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
