@@ -4,7 +4,8 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 OUT    ?= results/paper
-export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
+# The compiled kernel's cache: quasivel itself picks ~/.cache/quasivel/numba (or $$NUMBA_CACHE_DIR if set),
+# the same directory however it is started (src/quasivel/_cache.py).
 export MPLBACKEND ?= Agg
 
 .PHONY: paper test bench clean venv

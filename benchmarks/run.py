@@ -9,6 +9,7 @@ Medians over repeats; nothing here is asserted by the tests.
 4. start-up of ``quasivel run case3`` (warm and cold compile cache) vs importing the stack
 5. 1 h at 1 kHz logged at 10 Hz: peak memory and time, vs 15 min (linearity)
 6. accuracy of case3 at dt = 1 ms against solve_ivp (DOP853, rtol 1e-10), zero-order hold and continuous
+7. ``quasivel --help``: time and peak RSS vs a minimal click program (benchmarks/cli_startup.py)
 """
 
 import argparse
@@ -253,7 +254,20 @@ def bench_accuracy(quick):
     ], max_nu_error_zoh=e_zoh, max_nu_error_continuous=e_cont, kernel_s=t_k, baseline_s=t_zoh)
 
 
-BENCHES = {1: bench_single, 2: bench_batch, 3: bench_latency, 4: bench_startup, 5: bench_long, 6: bench_accuracy}
+def bench_cli_startup(quick):
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([PY, str(HERE / "cli_startup.py"), "--runs", "3" if quick else "7", "--json", f"{tmp}/f.json"],
+                       check=True, stdout=subprocess.DEVNULL)
+        f = json.loads(Path(tmp, "f.json").read_text())
+    report(7, "`quasivel --help` in a new process vs a minimal click program (median of runs)", [
+        f"quasivel --help : {f['quasivel_s'] * 1e3:8.0f} ms, peak RSS {f['quasivel_mb']:6.1f} MB",
+        f"minimal click   : {f['click_s'] * 1e3:8.0f} ms, peak RSS {f['click_mb']:6.1f} MB (baseline)",
+        f"ratio           : {f['time_ratio']:8.2f} x time, {f['rss_ratio']:.2f} x memory (target 3)",
+    ], **f)
+
+
+BENCHES = {1: bench_single, 2: bench_batch, 3: bench_latency, 4: bench_startup, 5: bench_long, 6: bench_accuracy,
+           7: bench_cli_startup}
 
 
 def main():

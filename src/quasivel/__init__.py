@@ -4,49 +4,122 @@ Implements Herman & Adamski (2017), "Non-adaptive velocity tracking controller
 for a class of vehicles", Bull. Pol. Acad. Sci. Tech. Sci. 65(4): the vehicle
 model (1)-(2), the decomposition M = Upsilon^-T N Upsilon^-1, the controller
 (13)-(17) and its special cases, and a compiled closed-loop simulator.
+
+The public names are imported on first use (PEP 562), so ``import quasivel``
+and ``quasivel --help`` load neither NumPy nor Numba nor Matplotlib;
+``import quasivel as qv; qv.simulate(...)`` works as before. Importing the
+package also chooses the Numba cache directory (:mod:`quasivel._cache`), so
+every way of starting it shares one compiled kernel.
 """
 
-from .batch import BatchResult, simulate_batch
-from .controllers import CONTROLLERS, GVCController, RealTimeLaw, SlotineLiController, gvc_torque_nu_form
-from .decomposition import decompose
-from .errors import ArgumentError, ConfigError, DecompositionError, GainError, QuasivelError, SimulationError
-from .references import VelocityReference, constant, paper39, piecewise_linear, sinusoids
-from .robust import robust_bound
-from .scenarios import Scenario, builtin_scenarios, load_scenario
-from .simulate import Result, simulate, simulate_closed_loop, simulate_ivp
-from .vehicle import Vehicle, builtin_vehicles, load_vehicle
+from __future__ import annotations
 
-__version__ = "0.1.0"
+import importlib
+import importlib.util
+import sys
+import types
+from typing import TYPE_CHECKING
 
-__all__ = [
-    "ArgumentError",
-    "BatchResult",
-    "CONTROLLERS",
-    "ConfigError",
-    "DecompositionError",
-    "GVCController",
-    "GainError",
-    "QuasivelError",
-    "RealTimeLaw",
-    "Result",
-    "Scenario",
-    "SimulationError",
-    "SlotineLiController",
-    "Vehicle",
-    "VelocityReference",
-    "builtin_scenarios",
-    "builtin_vehicles",
-    "constant",
-    "decompose",
-    "gvc_torque_nu_form",
-    "load_scenario",
-    "load_vehicle",
-    "paper39",
-    "piecewise_linear",
-    "robust_bound",
-    "simulate",
-    "simulate_batch",
-    "simulate_closed_loop",
-    "simulate_ivp",
-    "sinusoids",
-]
+from . import _cache
+
+_cache.configure_numba_cache()
+
+#: Public name -> the module that defines it.
+_EXPORTS = {
+    "BatchResult": ".batch",
+    "simulate_batch": ".batch",
+    "CONTROLLERS": ".controllers",
+    "GVCController": ".controllers",
+    "RealTimeLaw": ".controllers",
+    "SlotineLiController": ".controllers",
+    "gvc_torque_nu_form": ".controllers",
+    "decompose": ".decomposition",
+    "ArgumentError": ".errors",
+    "ConfigError": ".errors",
+    "DecompositionError": ".errors",
+    "GainError": ".errors",
+    "QuasivelError": ".errors",
+    "SimulationError": ".errors",
+    "VelocityReference": ".references",
+    "constant": ".references",
+    "paper39": ".references",
+    "piecewise_linear": ".references",
+    "sinusoids": ".references",
+    "robust_bound": ".robust",
+    "Scenario": ".scenarios",
+    "builtin_scenarios": ".scenarios",
+    "load_scenario": ".scenarios",
+    "Result": ".simulate",
+    "simulate": ".simulate",
+    "simulate_closed_loop": ".simulate",
+    "simulate_ivp": ".simulate",
+    "Vehicle": ".vehicle",
+    "builtin_vehicles": ".vehicle",
+    "load_vehicle": ".vehicle",
+    "to_iosystem": ".interop.control",
+}
+
+__all__ = sorted(_EXPORTS)
+
+if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
+    from .batch import BatchResult, simulate_batch
+    from .controllers import CONTROLLERS, GVCController, RealTimeLaw, SlotineLiController, gvc_torque_nu_form
+    from .decomposition import decompose
+    from .errors import ArgumentError, ConfigError, DecompositionError, GainError, QuasivelError, SimulationError
+    from .references import VelocityReference, constant, paper39, piecewise_linear, sinusoids
+    from .robust import robust_bound
+    from .scenarios import Scenario, builtin_scenarios, load_scenario
+    from .simulate import Result, simulate, simulate_closed_loop, simulate_ivp
+    from .vehicle import Vehicle, builtin_vehicles, load_vehicle
+    from .interop.control import to_iosystem
+
+
+def _version() -> str:
+    """The installed distribution's version: the one source is ``version`` in pyproject.toml."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("quasivel")
+    except PackageNotFoundError:  # a source tree on sys.path that was never installed
+        return "0+unknown"
+
+
+def __getattr__(name: str):
+    """Import a public name, a submodule or ``__version__`` on first access (PEP 562).
+
+    Parameters
+    ----------
+    name : str
+        The attribute asked for.
+    """
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    elif name == "__version__":
+        value = _version()
+    elif not name.startswith("__") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
+        return importlib.import_module(f"{__name__}.{name}")
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value  # later accesses skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__) | {"__version__"})
+
+
+class _Package(types.ModuleType):
+    """The package's module type: a submodule named like a public name does not shadow it.
+
+    Importing ``quasivel.simulate`` (the module) makes the import system set the package's
+    attribute ``simulate``; the public name (the function) must stay what ``qv.simulate`` is,
+    as it was when the package imported its names eagerly.
+    """
+
+    def __setattr__(self, name, value):
+        if name in _EXPORTS and isinstance(value, types.ModuleType):
+            return  # resolved by __getattr__ to the public object
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -20,7 +20,53 @@ EXIT_DIVERGED = 3
 
 
 class _Group(click.Group):
-    """Turns QuasivelError and OSError into a one-line message and an exit code."""
+    """Turns QuasivelError and OSError into a one-line message and an exit code.
+
+    Commands defined in other modules are registered lazily (:meth:`add_lazy_command`):
+    their module is imported only when the command runs or prints its own help, so
+    ``quasivel --help`` imports neither NumPy nor Numba nor Matplotlib.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.lazy_commands: dict[str, tuple[str, str]] = {}
+
+    def add_lazy_command(self, name: str, target: str, short_help: str) -> None:
+        """Register command ``name`` as ``"module:attribute"`` (relative to quasivel), imported on use.
+
+        Parameters
+        ----------
+        name : str
+            The command's name on the command line.
+        target : str
+            ``".module:attribute"`` of the click command.
+        short_help : str
+            The line ``quasivel --help`` lists (tests/test_cli_startup.py checks it is the command's own).
+        """
+        self.lazy_commands[name] = (target, short_help)
+
+    def list_commands(self, ctx):
+        return sorted(set(super().list_commands(ctx)) | set(self.lazy_commands))
+
+    def get_command(self, ctx, cmd_name):
+        if cmd_name not in self.commands and cmd_name in self.lazy_commands:
+            import importlib
+
+            module, attr = self.lazy_commands[cmd_name][0].split(":")
+            self.add_command(getattr(importlib.import_module(module, __package__), attr), cmd_name)
+        return super().get_command(ctx, cmd_name)
+
+    def format_commands(self, ctx, formatter):
+        """List the commands; a lazy one not yet imported shows its registered short help."""
+        rows = []
+        for name in self.list_commands(ctx):
+            cmd = self.commands.get(name) or click.Command(name, help=self.lazy_commands[name][1])
+            if not cmd.hidden:
+                rows.append((name, cmd))
+        if rows:
+            limit = formatter.width - 6 - max(len(name) for name, _ in rows)
+            with formatter.section("Commands"):
+                formatter.write_dl([(name, cmd.get_short_help_str(limit)) for name, cmd in rows])
 
     def invoke(self, ctx):
         try:
@@ -193,16 +239,22 @@ def scenarios():
         click.echo(f"{name:10s} {load_scenario(name).description}")
 
 
-# commands defined in their own modules (each imports its heavy parts only when it runs)
-from .sweep_cli import certificate, sweep, sweep_report  # noqa: E402
-from .tune_cli import tune  # noqa: E402
-from .robust_cli import robust_bound_cmd  # noqa: E402
-
-main.add_command(sweep)
-main.add_command(sweep_report, name="sweep-report")
-main.add_command(certificate)
-main.add_command(tune)
-main.add_command(robust_bound_cmd)
+# Commands defined in their own modules, registered lazily: the module is imported only when its
+# command runs, so `quasivel --help` stays fast (tests/test_cli_startup.py: no NumPy, Numba or
+# Matplotlib). Register a new one the same way: name, ".module:attribute", its --help's first line.
+main.add_lazy_command("sweep", ".sweep_cli:sweep",
+                      "Monte Carlo sweep of SCENARIO over uncertain plant parameters, into a SQLite file.")
+main.add_lazy_command("sweep-report", ".sweep_cli:sweep_report",
+                      "Envelopes, histograms and worst runs of the sweep in RESULTS, into OUT/report.md.")
+main.add_lazy_command("certificate", ".sweep_cli:certificate",
+                      "The certificate of (37): sweep SCENARIO (with beta) and the same scenario without beta "
+                      "over its box.")
+main.add_lazy_command("tune", ".tune_cli:tune",
+                      "Tune the gains of SCENARIO's controller by differential evolution; write the tuned "
+                      "scenario to OUT.")
+main.add_lazy_command("robust-bound", ".robust_cli:robust_bound_cmd",
+                      "Bound the error terms of (37) over an uncertainty box; write SCENARIO with [controller] "
+                      "beta to OUT.")
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
