@@ -10,6 +10,7 @@ Medians over repeats; nothing here is asserted by the tests.
 5. 1 h at 1 kHz logged at 10 Hz: peak memory and time, vs 15 min (linearity)
 6. accuracy of case3 at dt = 1 ms against solve_ivp (DOP853, rtol 1e-10), zero-order hold and continuous
 7. ``quasivel --help``: time and peak RSS vs a minimal click program (benchmarks/cli_startup.py)
+8. one ``qv_law_step`` of the C law of ``quasivel codegen case3`` (gcc -O2 driver) vs a RealTimeLaw call
 """
 
 import argparse
@@ -266,8 +267,24 @@ def bench_cli_startup(quick):
     ], **f)
 
 
+def bench_c_law(quick):
+    from c_law_step import c_step_ns
+
+    c = c_step_ns(200_000 if quick else 2_000_000, 3 if quick else 7)
+    rt = qv.RealTimeLaw.from_scenario(qv.load_scenario("case3"))
+    x, out = np.random.default_rng(1).normal(size=18) * 0.1, np.empty(6)
+    nd, ndd = np.full(6, 0.25), np.full(6, 0.01)
+    py = _per_call_ns({"rt": lambda: rt(x, nd, ndd, out)}, 20 if quick else 100, 1000)["rt"]
+    report(8, "one step of the generated C law (`quasivel codegen case3`, 6 DOF, GVC (13))", [
+        f"qv_law_step     : {c['ns_per_step']:8.0f} ns per step (median of {len(c['runs_ns'])} runs of a "
+        f"gcc -O2 driver; {c['compiler']})",
+        f"RealTimeLaw     : {py:8.0f} ns per call from Python, rt(x, nu_d, nu_d_dot, out) (baseline)",
+        f"ratio           : {py / c['ns_per_step']:8.1f} x",
+    ], ns_per_step=c["ns_per_step"], runs_ns=c["runs_ns"], baseline_ns=py, ratio=py / c["ns_per_step"])
+
+
 BENCHES = {1: bench_single, 2: bench_batch, 3: bench_latency, 4: bench_startup, 5: bench_long, 6: bench_accuracy,
-           7: bench_cli_startup}
+           7: bench_cli_startup, 8: bench_c_law}
 
 
 def main():

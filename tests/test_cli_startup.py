@@ -48,7 +48,9 @@ def _imported_by(args: list[str]) -> list[str]:
 
 @pytest.mark.parametrize("args", [["--help"], ["--version"], ["run", "--help"], ["paper", "--help"]])
 def test_help_imports_no_heavy_library(args):
-    assert _imported_by(args) == []
+    assert _imported_by(args) == [], (
+        "a module imported at start-up imports a heavy library at its top: register commands with "
+        "main.add_lazy_command in cli.py and import heavy libraries inside the command functions")
 
 
 def test_import_quasivel_is_light_and_public_names_resolve():

@@ -255,6 +255,8 @@ main.add_lazy_command("tune", ".tune_cli:tune",
 main.add_lazy_command("robust-bound", ".robust_cli:robust_bound_cmd",
                       "Bound the error terms of (37) over an uncertainty box; write SCENARIO with [controller] "
                       "beta to OUT.")
+main.add_lazy_command("codegen", ".codegen.cli:codegen",
+                      "Write SCENARIO's control law as dependency-free C99: OUT/qv_law.h and OUT/qv_law.c.")
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
