@@ -8,7 +8,7 @@ OUT    ?= results/paper
 # the same directory however it is started (src/quasivel/_cache.py).
 export MPLBACKEND ?= Agg
 
-.PHONY: paper test bench clean venv
+.PHONY: paper test docs bench clean venv
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -23,13 +23,23 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/activate
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@ $(VENV)/.installed
 
+$(VENV)/.installed-docs: pyproject.toml | $(BIN)/activate
+	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	touch $@ $(VENV)/.installed
+
 venv: $(VENV)/.installed
 
 paper: $(VENV)/.installed
 	$(BIN)/quasivel paper --out $(OUT)
 
 test: $(VENV)/.installed-test
+	bash scripts/install_browser.sh
 	$(BIN)/python -m pytest -q
+
+# The documentation site into docs/_build/html: any Sphinx warning fails it (-W, nitpicky -n),
+# the tutorial notebooks are executed (docs/conf.py).
+docs: $(VENV)/.installed-docs
+	$(BIN)/sphinx-build -E -W --keep-going -n -q -b html docs docs/_build/html
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/run.py

@@ -127,7 +127,8 @@ def write_comparison(scenario: Scenario, out_dir, names=DEFAULT_CONTROLLERS, plo
     names : sequence of str
         Controllers to run.
     plots : bool
-        Write ``compare_errors.png`` and ``compare_control.png``.
+        Write ``compare_errors.png``, ``compare_control.png`` and ``report.html`` (metrics and
+        interactive overlays in one self-contained file).
     **overrides
         As in :func:`compare`.
     """
@@ -148,4 +149,8 @@ def write_comparison(scenario: Scenario, out_dir, names=DEFAULT_CONTROLLERS, plo
         from .plots import save_comparison
 
         save_comparison(results, out)
+    if plots:
+        from .io.html import write_compare_page
+
+        write_compare_page(out / "report.html", scenario, results, rows)
     return results, rows

@@ -71,8 +71,8 @@ def every_kth_sample(result: Result, k: int) -> Result:
     return Result(**arrays, metadata=meta)
 
 
-def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int = 1, formats=("csv",),
-              **overrides):
+def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int = 1, html: bool | None = None,
+              formats=("csv",), **overrides):
     """Simulate ``scenario`` and write ``trajectory.csv``, ``summary.json`` and figures to ``out_dir``.
 
     On a diverged run the samples logged before the failure are written first
@@ -91,6 +91,9 @@ def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int
         ``quasi_velocity_energy.png``).
     csv_every : int
         Write every k-th logged sample (and the last) to ``trajectory.csv``.
+    html : bool, optional
+        Write ``report.html`` (:func:`quasivel.io.html.write_run_page`: parameters and interactive
+        figures in one self-contained file); default: as ``plots``.
     formats : sequence of str
         The trajectory files: ``trajectory.<format>`` for each of ``csv``, ``mat``, ``parquet``
         (:func:`quasivel.io.formats.write_trajectory`), all from the same ``csv_every``-th samples.
@@ -116,6 +119,10 @@ def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
         save_figures(result, out)
+    if plots if html is None else html:
+        from .io.html import write_run_page
+
+        write_run_page(out / "report.html", result, scenario, summary)
     return result, summary
 
 
@@ -351,7 +358,8 @@ def paper(out_dir, *, dt: float | None = None, t_final: float | None = None, log
         ``summary.json`` use every step and ``trajectory.csv`` keeps one sample per
         ``PAPER_CSV_PERIOD`` (10 ms); ``log_every = 1`` writes every step.
     plots : bool
-        Write the PNG figures.
+        Write the PNG figures and ``out_dir/report.html`` (one self-contained page: every claim,
+        then a section per case with each claim beside the figure that shows it).
     progress : callable, optional
         Called with each case's name before it runs.
     """
@@ -368,7 +376,7 @@ def paper(out_dir, *, dt: float | None = None, t_final: float | None = None, log
         try:
             results[name], summaries[name] = write_run(
                 scenarios[name], out / name, plots=plots, csv_every=csv_every[name], dt=dt, t_final=t_final,
-                log_every=1 if log_every is None else log_every)
+                log_every=1 if log_every is None else log_every, html=False)
         except SimulationError as exc:
             results[name] = summaries[name] = None
             failures[name] = CaseFailure(float(exc.time), exc.quantity, str(exc))
@@ -424,4 +432,9 @@ def paper(out_dir, *, dt: float | None = None, t_final: float | None = None, log
     lines += ["", _DIFFERENCES]
     path = out / "report.md"
     path.write_text("\n".join(lines))
+    if plots:  # OUT/report.html: the claims beside the figures that show them, a section per case
+        from .io.html import write_paper_page
+
+        write_paper_page(out / "report.html", claims, results, scenarios, summaries, failures,
+                         intro=lines[2].replace("`", ""))
     return PaperReport(claims=claims, path=path, diverged=failures)
