@@ -98,7 +98,8 @@ def test_lazy_commands_list_their_own_short_help():
     before, after, loaded, lazy, commands = json.loads(proc.stdout)
     assert lazy and all(loaded)
     assert set(lazy) <= set(commands)
-    assert before == after
+    assert before == after, ("a lazily registered command's short help in cli.py (add_lazy_command) differs "
+                             "from the first line of its docstring: make them the same")
     for name in lazy:
         assert f"\n  {name} " in before
 
