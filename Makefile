@@ -45,4 +45,4 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/run.py
 
 clean:
-	rm -rf $(VENV) .numba_cache results build src/*.egg-info
+	rm -rf $(VENV) .numba_cache results build dist src/*.egg-info
