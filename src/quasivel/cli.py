@@ -100,7 +100,7 @@ def main():
 @click.option("--t-final", type=_positive, help="Horizon (s), overrides the scenario.")
 @click.option("--log-every", type=click.IntRange(min=1), metavar="N",
               help="Log every N-th step (the last is always logged); default the scenario's log_every (1).")
-@click.option("--no-plots", is_flag=True, help="Skip the PNG figures.")
+@click.option("--no-plots", is_flag=True, help="Skip the figures: the PNG files and report.html.")
 @click.option("--format", "formats", default="csv", show_default=True, metavar="LIST",
               help="Trajectory files to write, a comma list of csv, mat (MATLAB 5, scipy.io.loadmat) "
                    "and parquet: OUT/trajectory.<format> each.")
@@ -109,7 +109,8 @@ def run(scenario, out, dt, t_final, log_every, no_plots, formats):
 
     Writes OUT/trajectory.csv (with --format also trajectory.mat and trajectory.parquet),
     OUT/summary.json and the figures desired_velocities.png, velocity_errors.png, control.png and
-    quasi_velocity_energy.png (K_i = 1/2 N_i xi_i^2, also columns K1..Kn of the CSV).
+    quasi_velocity_energy.png (K_i = 1/2 N_i xi_i^2, also columns K1..Kn of the CSV), and
+    OUT/report.html: the parameters and the same figures, interactive, in one file that needs no network.
     """
     from .io.formats import parse_formats
     from .report import write_run
@@ -133,7 +134,7 @@ def run(scenario, out, dt, t_final, log_every, no_plots, formats):
 @click.option("--log-every", type=click.IntRange(min=1), metavar="N",
               help="Log and write every N-th step (1: full rate). Default: claims checked on every step, "
                    "CSVs decimated to one sample per 10 ms.")
-@click.option("--no-plots", is_flag=True, help="Skip the PNG figures.")
+@click.option("--no-plots", is_flag=True, help="Skip the figures: the PNG files and report.html.")
 def paper(out, dt, t_final, log_every, no_plots):
     """Reproduce Cases 1-3 of the paper into OUT/case1..3 and write OUT/report.md.
 
@@ -142,6 +143,8 @@ def paper(out, dt, t_final, log_every, no_plots):
     for the three cases); --log-every 1 writes every step. A case that diverges
     keeps its partial CSV, is marked diverged in report.md with its claims "not
     checked", and the command exits with code 3 after writing the report.
+    OUT/report.html shows every claim beside the interactive figure that shows it,
+    a section per case, in one file that needs no network.
     """
     from .report import paper as run_paper
 
@@ -172,7 +175,7 @@ def paper(out, dt, t_final, log_every, no_plots):
 @click.option("--t-final", type=_positive, help="Horizon (s), overrides the scenario.")
 @click.option("--log-every", type=click.IntRange(min=1), metavar="N",
               help="Log every N-th step (metrics use the logged samples); default the scenario's log_every (1).")
-@click.option("--no-plots", is_flag=True, help="Skip the overlay figures.")
+@click.option("--no-plots", is_flag=True, help="Skip the overlay figures: the PNG files and report.html.")
 def compare(scenario, controllers, out, dt, t_final, log_every, no_plots):
     """Compare controllers on SCENARIO's plant and reference: OUT/metrics.csv, gains.json, overlays.
 

@@ -125,7 +125,11 @@ def sweep(scenario, samples, seed, spec, dt, t_final, workers, cluster, controll
 @click.option("--worst", type=click.IntRange(min=0), default=10, show_default=True,
               help="Worst runs listed per controller.")
 def sweep_report(results, out, max_runs, worst):
-    """Envelopes, histograms and worst runs of the sweep in RESULTS, into OUT/report.md."""
+    """Envelopes, histograms and worst runs of the sweep in RESULTS, into OUT/report.md.
+
+    Also OUT/report.html: the tables (the certificate metrics among them) and interactive
+    envelopes and histograms, in one file that needs no network.
+    """
     path = write_sweep_report(results, out, max_runs=max_runs, worst=worst)
     click.echo(f"wrote {path}")
 
