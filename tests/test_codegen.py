@@ -12,6 +12,7 @@ import ctypes
 import re
 import shutil
 import subprocess
+import zlib
 
 import numpy as np
 import pytest
@@ -176,7 +177,8 @@ def test_c_law_matches_python_step_by_step(tmp_path, kind, dof, saturate, beta, 
     assert gen.saturated == saturate
     assert gen.robust == (beta is not None and kind in ("gvc", "slotine_li"))
     law = _build(tmp_path, sc, kind)
-    worst, held, saturated = _compare(law, sc, kind, np.random.default_rng(abs(hash((kind, dof, saturate, phi))) % 2**32))
+    seed = zlib.crc32(f"{kind}-{dof}-{saturate}-{beta}-{phi}".encode())  # the same sequence in every process
+    worst, held, saturated = _compare(law, sc, kind, np.random.default_rng(seed))
     assert max(worst.values()) <= RTOL
     if saturate:
         assert saturated > STEPS // 10, "the sequence must exercise the saturation"

@@ -161,7 +161,8 @@ def c_law(scenario, controller: str | None = None) -> CLaw:
                             saturated=int(saturated), robust=int(robust),
                             codes="\n".join(f"#define {k:<16s} {v}" for k, v in RESULT_CODES.items()))
     data = "\n".join([
-        _array("qv_M", c[0:nn], "M of the controller's model (kg, kg m, kg m^2), row-major; zeros for a model-free law"),
+        _array("qv_M", c[0:nn], "M of the controller's model (kg, kg m, kg m^2), row-major; zeros for a "
+                                "model-free law"),
         _array("qv_D_lin", c[nn:2 * nn], "linear damping D_lin (N s/m, N m s/rad), row-major"),
         _array("qv_D_quad", c[2 * nn:3 * nn], "quadratic damping D_quad, D[i][j] = D_lin[i][j] + D_quad[i][j] |nu_j|"),
         _array("qv_K_D", c[KD:KD + nn], "velocity gain K_D (Upsilon^-T k_D Upsilon^-1 of (27) for gvc), row-major"),
@@ -400,7 +401,7 @@ int qv_law_step(qv_law *s, const double eta[QV_N], const double nu[QV_N],
             acc += (qv_D_lin[i * QV_N + j] + qv_D_quad[i * QV_N + j] * fabs(nu[j])) * v_c[j];
         tc[i] += acc;
     }}
-{restoring}    if (qv_robust) {{                                             /* beta o sat(s_xi / phi), s_xi = Upsilon^-1 s */
+{restoring}    if (qv_robust) {{  /* beta o sat(s_xi / phi), s_xi = Upsilon^-1 s */
         for (j = 0; j < QV_N; ++j) {{
             double sx = 0.0, r;
             int k;

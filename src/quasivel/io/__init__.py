@@ -1,7 +1,8 @@
-"""Writers of a run's files, one module per file format (:mod:`.mat`, :mod:`.parquet`; :mod:`.formats`
-parses ``quasivel run --format`` and writes the chosen ones).
+"""Writers of a run's files, one module per file format.
 
-The CSV and JSON forms stay with :class:`quasivel.Result` (``to_csv``, ``to_json``);
-``Result.to_mat`` and ``Result.to_parquet`` delegate here. Heavy libraries are imported
-inside the writers.
+:mod:`quasivel.io.mat` writes ``trajectory.mat`` (MATLAB 5), :mod:`quasivel.io.parquet`
+``trajectory.parquet``; :mod:`quasivel.io.formats` parses ``quasivel run --format`` and writes
+the chosen ones. The CSV and JSON forms stay with :class:`quasivel.Result` (``to_csv``,
+``to_json``); ``Result.to_mat`` and ``Result.to_parquet`` delegate here. Heavy libraries are
+imported inside the writers.
 """
