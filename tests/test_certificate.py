@@ -131,10 +131,13 @@ def test_certificate_cli(robust_file, tmp_path):
 
     path, _ = robust_file
     r = CliRunner().invoke(main, ["certificate", str(path), "--samples", "2", "--seed", "1", "--dt", "0.05",
-                                  "--t-final", "11", "--out", str(tmp_path / "c")])
+                                  "--t-final", "11", "--tolerance", "100", "--out", str(tmp_path / "c")])
     assert r.exit_code == 0, r.output
-    assert "certificate holds" in r.output or "certificate fails" in r.output
+    assert "certificate holds: all 2 runs with beta ok and converged" in r.output
     assert (tmp_path / "c" / "certificate.md").is_file()
+    r = CliRunner().invoke(main, ["certificate", str(path), "--samples", "2", "--seed", "1", "--dt", "0.05",
+                                  "--t-final", "11", "--tolerance", "1e-12", "--out", str(tmp_path / "c")])
+    assert r.exit_code == 1 and "certificate fails in 2 of 2 runs with beta (samples 0, 1)" in r.output, (r.exit_code, r.output)
     r = CliRunner().invoke(main, ["certificate", "case2", "--samples", "2", "--seed", "1", "--out",
                                   str(tmp_path / "d")])
     assert r.exit_code == 2

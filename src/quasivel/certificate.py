@@ -407,8 +407,9 @@ def run_certificate(scenario, samples: int, seed: int, out_dir, *, dt=None, t_fi
         raise ConfigError("is a file; give a folder for the certificate", source=str(out))
     plain = write_baseline_scenario(sc.source, out / "nobeta.toml")
     files = (out / "robust.sqlite", out / "nobeta.sqlite")
-    for src, f in zip((sc.source, plain), files):
-        run_sweep(src, samples, seed, None, f, dt=dt, t_final=t_final, workers=workers, progress=progress)
+    for src, f in zip((sc.source, plain), files):  # absolute: the files record it, for re-simulation from anywhere
+        run_sweep(Path(src).absolute(), samples, seed, None, f, dt=dt, t_final=t_final, workers=workers,
+                  progress=progress)
     robust, base = read_sweep(files[0]), read_sweep(files[1])
     zb = _z_bound(sc, float(robust.meta["t_final"]))
     phi = sc.controller.boundary_layer

@@ -34,6 +34,8 @@ __all__ = ["sweep", "sweep_report", "certificate", "write_sweep_report", "HISTOG
 
 _positive = click.FloatRange(min=0.0, min_open=True)
 EXIT_INTERRUPTED = 130
+#: Exit code of ``quasivel certificate`` when the verdict fails (the files and the report are written).
+EXIT_CERTIFICATE_FAILS = 1
 
 #: Per-axis metrics drawn as histograms (``final_error`` as its absolute value).
 HISTOGRAM_METRICS = ("rms_last_10s", "final_error", "iae", "max_abs_tau", "saturated_fraction")
@@ -151,7 +153,8 @@ def certificate(scenario, samples, seed, dt, t_final, workers, tolerance, out):
     SCENARIO is a file with [controller] beta and an [uncertainty] box, as
     `quasivel robust-bound` writes. The verdict (every run ok, max |s_xi| over the
     last 10 s within the boundary layer, z bounded) and the two sweeps side by side
-    go to OUT/certificate.md. Running it again resumes both sweeps. See docs/robustness.md.
+    go to OUT/certificate.md. Running it again resumes both sweeps. Exit code 1
+    when the verdict fails. See docs/robustness.md.
     """
     from .certificate import run_certificate
 
@@ -168,6 +171,8 @@ def certificate(scenario, samples, seed, dt, t_final, workers, tolerance, out):
         first = ", ".join(str(f.sample) for f in v.failures[:5]) + (", ..." if len(v.failures) > 5 else "")
         state = f"fails in {len(v.failures)} of {v.runs} runs with beta (samples {first})"
     click.echo(f"certificate {state}; wrote {path}")
+    if not v.holds:
+        sys.exit(EXIT_CERTIFICATE_FAILS)
 
 
 # ----------------------------------------------------------------------------- the report
