@@ -159,6 +159,11 @@ def test_sweep_report_page_in_browser(browser, tmp_path):
     assert page.query_selector("#fig-sweep-envelopes") is not None
     headings = page.eval_on_selector_all("h2", "hs => hs.map(h => h.innerText)")
     assert any(h.startswith("Certificate of (37)") for h in headings)
+    # the count axes of the histograms step by whole numbers of runs
+    dticks = page.evaluate("() => [...document.querySelectorAll('[id^=fig-sweep-hist-]')].flatMap(d => "
+                           "Object.keys(d._fullLayout).filter(k => k.startsWith('yaxis'))"
+                           ".map(k => d._fullLayout[k].dtick))")
+    assert dticks and all(float(x) >= 1 and float(x).is_integer() for x in dticks), dticks
     from quasivel.sweep_results import read_sweep
 
     n_ok = int((read_sweep(db).status == "ok").sum())

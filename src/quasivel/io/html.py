@@ -88,7 +88,7 @@ def _split(dof: int):
 
 
 def _fig_html(fig, div_id: str) -> str:
-    fig.update_layout(margin=dict(l=70, r=20, t=120, b=50), template="plotly_white", hovermode="x unified",
+    fig.update_layout(margin=dict(l=70, r=20, t=105, b=50), template="plotly_white", hovermode="x unified",
                       legend=dict(orientation="h", yanchor="bottom", y=1.03, x=0))
     fig.update_layout(title=dict(y=0.995, yanchor="top", x=0.01))
     return fig.to_html(full_html=False, include_plotlyjs=False, div_id=f"fig-{div_id}",  # not a heading's id
@@ -98,7 +98,8 @@ def _fig_html(fig, div_id: str) -> str:
 def _figure(rows: int, titles, height: int, cols: int = 1, shared_x: bool = True):
     from plotly.subplots import make_subplots
 
-    fig = make_subplots(rows=rows, cols=cols, shared_xaxes=shared_x, subplot_titles=titles, vertical_spacing=0.08)
+    fig = make_subplots(rows=rows, cols=cols, shared_xaxes=shared_x, subplot_titles=titles,
+                        vertical_spacing=0.08 if shared_x or rows == 1 else 0.2)
     fig.update_layout(height=height)
     return fig
 
@@ -459,10 +460,17 @@ def write_sweep_page(path, table, envelopes: dict, tables: dict, histograms, not
             v = np.asarray(v, dtype=float).reshape(len(v), -1)
             for i in range(v.shape[1]):
                 d = v[:, i][np.isfinite(v[:, i])]
-                fig.add_trace(go.Histogram(x=d, nbinsx=40, name=ctrl, legendgroup=ctrl, showlegend=i == 0,
-                                           marker=dict(color=colors[k]), opacity=0.6),
-                              row=i // hc + 1, col=i % hc + 1)
-                fig.update_yaxes(title_text="runs", tickformat="d", row=i // hc + 1, col=i % hc + 1)
+                if d.size == 0:
+                    continue
+                lo, hi = float(d.min()), float(d.max())
+                size = (hi - lo) / 40 if hi > lo else max(abs(lo), 1.0) / 40
+                peak = int(np.histogram(d, bins=np.arange(lo, hi + 1.5 * size, size))[0].max())
+                fig.add_trace(go.Histogram(x=d, xbins=dict(start=lo, end=hi + size, size=size), name=ctrl,
+                                           legendgroup=ctrl, showlegend=i == 0, marker=dict(color=colors[k]),
+                                           opacity=0.6), row=i // hc + 1, col=i % hc + 1)
+                # whole numbers of runs on the count axis
+                fig.update_yaxes(title_text="runs", tickformat="d", tick0=0, dtick=max(1, -(-peak // 5)),
+                                 row=i // hc + 1, col=i % hc + 1)
         fig.update_layout(barmode="overlay", title=dict(text=f"{meta['scenario']}: {title}", font=dict(size=14)))
         body.append(f'<h3>{_esc(title)}</h3><div class="fig">{_fig_html(fig, "sweep-hist-" + metric)}</div>')
     return _write(path, f"quasivel sweep report: {meta['scenario']}", "\n".join(body))
