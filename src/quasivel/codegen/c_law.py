@@ -155,8 +155,11 @@ def c_law(scenario, controller: str | None = None) -> CLaw:
     tau_max = c[TMAX:TMAX + n]
     saturated = bool(np.any(np.isfinite(tau_max)))
     robust = bool(c[ROB] > 0.0)
-    origin = scenario.source or scenario.name
+    from .. import __version__
+
+    origin = Path(scenario.source).name if scenario.source else f"scenario {scenario.name}"
     tag = f"{ctrl.name} law of scenario {scenario.name}, {n} DOF"
+    origin = f"{origin} by quasivel {__version__}"
     header = _HEADER.format(tag=tag, origin=origin, n=n, period=c_double(h), name=ctrl.name,
                             saturated=int(saturated), robust=int(robust),
                             codes="\n".join(f"#define {k:<16s} {v}" for k, v in RESULT_CODES.items()))
