@@ -316,3 +316,17 @@ def test_docs_contract_is_the_header_and_the_main_loop_compiles(tmp_path):
     res = subprocess.run([_gcc(), "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-c", "-I", str(tmp_path),
                           str(tmp_path / "main.c"), "-o", str(tmp_path / "main.o")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
+
+
+def test_cli_codegen_other_controller(tmp_path):
+    r = CliRunner().invoke(main, ["codegen", "case3", "--controller", "smc", "--out", str(tmp_path / "s")])
+    assert r.exit_code == 0, r.output
+    header = (tmp_path / "s" / "qv_law.h").read_text()
+    assert '#define QV_LAW_NAME "smc"' in header and "static const int qv_kind = QV_SMC;" in (
+        tmp_path / "s" / "qv_law.c").read_text()
+    # a scenario whose own law is a PID has no GVC gains to match: one line naming the file and the table
+    pid = tmp_path / "pid.toml"
+    pid.write_text('vehicle = "cybership2"\n[controller]\ntype = "pid"\nK_P = 10\nK_I = 1\n')
+    r = CliRunner().invoke(main, ["codegen", str(pid), "--controller", "gvc", "--out", str(tmp_path / "g")])
+    assert r.exit_code == 2 and r.output.count("\n") == 1
+    assert "pid.toml" in r.output and "[controllers.gvc]" in r.output
