@@ -167,6 +167,24 @@ class Scenario:
         nu_bar = np.mean(np.abs(self.reference(t)), axis=0)
         return matched_controller(name, gvc, nu_bar=nu_bar)
 
+    @property
+    def control_period(self) -> float:
+        """The control period h (s): the scenario's ``control_period``, else its ``dt``.
+
+        A scenario built without options runs at :func:`quasivel.simulate_closed_loop`'s
+        default step, so that is its period too.
+        """
+        period = self.options.get("control_period")
+        if period is None:
+            period = self.options.get("dt")
+        if period is None:
+            import inspect
+
+            from .simulate import simulate_closed_loop
+
+            period = inspect.signature(simulate_closed_loop).parameters["dt"].default
+        return float(period)
+
     def describe_reference(self) -> str:
         """One line naming the desired velocity of this scenario, and whether it is the default."""
         note = " (the default: the scenario has no [reference] table)" if self.default_reference else ""

@@ -66,17 +66,7 @@ def control_period(scenario) -> float:
     ----------
     scenario : Scenario
     """
-    opts = scenario.options
-    period = opts.get("control_period")
-    if period is None:
-        period = opts.get("dt")
-    if period is None:  # a Scenario built without options runs at simulate's default step
-        import inspect
-
-        from ..simulate import simulate_closed_loop
-
-        period = inspect.signature(simulate_closed_loop).parameters["dt"].default
-    return float(period)
+    return scenario.control_period
 
 
 @dataclass(frozen=True)

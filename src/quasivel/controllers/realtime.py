@@ -110,17 +110,7 @@ class RealTimeLaw:
         RealTimeLaw
         """
         ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
-        opts = scenario.options
-        period = opts.get("control_period")
-        if period is None:
-            period = opts.get("dt")
-        if period is None:  # a Scenario built without options runs at simulate's default step
-            import inspect
-
-            from ..simulate import simulate_closed_loop
-
-            period = inspect.signature(simulate_closed_loop).parameters["dt"].default
-        return cls(ctrl, period=period)
+        return cls(ctrl, period=scenario.control_period)
 
     @property
     def period(self) -> float:
