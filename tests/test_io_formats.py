@@ -119,3 +119,19 @@ def test_cli_unknown_format_is_one_line(tmp_path):
     lines = r.output.strip().splitlines()
     assert len(lines) == 1 and "--format" in lines[0] and "xlsx" in lines[0], r.output
     assert not (tmp_path / "o").exists()  # refused before any work
+
+
+def test_a_diverged_run_keeps_its_samples_in_every_format(tmp_path):
+    """As for the CSV, the samples logged before the failure are written in each chosen format."""
+    from helpers import diverging_scenario
+
+    out = tmp_path / "out"
+    r = CliRunner().invoke(main, ["run", str(diverging_scenario(tmp_path)), "--out", str(out), "--no-plots",
+                                  "--format", "csv,mat,parquet"])
+    assert r.exit_code == 3, r.output
+    csv = pacsv.read_csv(out / "trajectory.csv")
+    m = sio.loadmat(out / "trajectory.mat")
+    table = pq.read_table(out / "trajectory.parquet")
+    assert 0 < csv.num_rows == table.num_rows == m["t"].shape[0]
+    np.testing.assert_array_equal(m["t"][:, 0], csv.column("t").to_numpy())
+    np.testing.assert_array_equal(table.column("u").to_numpy(), csv.column("u").to_numpy())
