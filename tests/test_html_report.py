@@ -176,3 +176,28 @@ def test_no_plots_writes_no_html(tmp_path):
     assert not (tmp_path / "report.html").exists()
     write_run(load_scenario("case3"), tmp_path / "h", plots=False, html=True, dt=0.05, t_final=1.0)
     assert (tmp_path / "h" / "report.html").stat().st_size > 1_000_000  # plotly.js inlined
+
+
+def test_png_figures_paper_quality(tmp_path):
+    """Item 5's PNG bullet: linear/angular panels with units, the case and the paper's figure in the title,
+    the log-scale |error| panel, 300 dpi PNG and a vector PDF of each figure."""
+    from matplotlib.image import imread
+
+    from quasivel.plots import DPI, PAPER_FIGURES, plot_errors, save_figures
+
+    sc = load_scenario("case2")
+    r = sc.simulate(dt=0.05, t_final=2.0)
+    fig = plot_errors(r, sc.description)
+    titles = [ax.get_title(loc="left") for ax in fig.axes]
+    assert titles[0].startswith("a) linear") and titles[1].startswith("b) angular") and "log" in titles[2]
+    assert fig.axes[2].get_yscale() == "log"
+    assert "[m/s]" in fig.axes[0].get_ylabel() and "[rad/s]" in fig.axes[1].get_ylabel()
+    assert sc.description in fig._suptitle.get_text()
+    assert f"Fig. {PAPER_FIGURES[('case2', 'velocity_errors')]}" in fig._suptitle.get_text()
+    for ax in fig.axes:  # the legend stands beside the axes, not over the data
+        assert ax.get_legend().get_window_extent().x0 >= ax.get_window_extent().x1
+    paths = save_figures(r, tmp_path, sc.description)
+    for p in paths:
+        assert p.with_suffix(".pdf").read_bytes()[:5] == b"%PDF-"
+    h, w = imread(paths[1]).shape[:2]
+    assert w == round(fig.get_figwidth() * DPI) and DPI == 300

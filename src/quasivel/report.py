@@ -118,7 +118,7 @@ def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int
     write_trajectory(every_kth_sample(result, csv_every), out, formats)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
-        save_figures(result, out)
+        save_figures(result, out, description=scenario.description)
     if plots if html is None else html:
         from .io.html import write_run_page
 

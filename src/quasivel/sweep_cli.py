@@ -338,6 +338,8 @@ def _bins(data: list[np.ndarray]):
 
 
 def _plot_histograms(table: SweepTable, m: str, n: int) -> Figure | None:
+    from matplotlib.ticker import MaxNLocator
+
     names = table.controllers
     per = {c: _values(table, m, c) for c in names}
     if not any(np.isfinite(v).any() for v in per.values()):
@@ -355,6 +357,7 @@ def _plot_histograms(table: SweepTable, m: str, n: int) -> Figure | None:
         if log:
             ax.set_xscale("log")
         ax.set_title(f"{table.labels[i]} [{units[i]}]", fontsize=10)
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # whole numbers of runs
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("runs")
     if len(names) > 1:
@@ -365,6 +368,8 @@ def _plot_histograms(table: SweepTable, m: str, n: int) -> Figure | None:
 
 
 def _plot_lyapunov(table: SweepTable) -> Figure | None:
+    from matplotlib.ticker import MaxNLocator
+
     fig = _figure(figsize=(9, 3.3))
     axes = fig.subplots(1, 2)
     drawn = False
@@ -380,6 +385,7 @@ def _plot_lyapunov(table: SweepTable) -> Figure | None:
         if log:
             ax.set_xscale("log")
         ax.set_title(f"{m} [J]", fontsize=10)
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()

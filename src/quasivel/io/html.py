@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["MAX_POINTS", "write_run_page", "write_paper_page", "write_compare_page", "write_sweep_page",
-           "markdown_table"]
+           "markdown_table", "claim_figure"]
 
 #: Most samples drawn per trace; longer logs are thinned evenly (the last sample is kept).
 MAX_POINTS = 2000
@@ -276,7 +276,13 @@ _VERDICT = {True: ('yes', "yes"), False: ("no", "no"), None: ("unchecked", "not 
 
 
 def claim_figure(claim) -> str:
-    """The figure key that shows a claim of Sec. 4: ``control`` for forces and torques, else ``velocity_errors``."""
+    """The figure key that shows a claim of Sec. 4: ``control`` for forces and torques, else ``velocity_errors``.
+
+    Parameters
+    ----------
+    claim : Claim
+        A claim of :func:`quasivel.report.evaluate_claims`.
+    """
     words = claim.claim.lower()
     return "control" if ("force" in words or "torque" in words) else "velocity_errors"
 
