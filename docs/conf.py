@@ -83,6 +83,7 @@ nitpick_ignore_regex = [
 ]
 
 html_theme = "alabaster"
+html_theme_options = {"page_width": "1180px", "sidebar_width": "250px"}
 html_title = f"quasivel {release}"
 html_static_path: list[str] = []
 
