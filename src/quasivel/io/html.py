@@ -223,7 +223,7 @@ def _parameters(scenario, result) -> str:
         p = scenario.plant
         rows += [("vehicle", f"{p.name}: {p.dof} DOF, m = {float(p.mass):.6g} kg"
                   + (f" — {p.description}" if getattr(p, "description", "") else "")),
-                 ("reference", scenario.describe_reference())]
+                 ("reference", scenario.describe_reference().removeprefix("reference: "))]
     else:
         rows += [("vehicle", md.get("vehicle", "")), ("reference", md.get("reference", ""))]
     rows += [("controller", f"{md.get('controller', '')} (model: {md.get('controller_model', '')})")]
