@@ -49,7 +49,8 @@ root_doc = "index"
 # MyST: the `#anchor` links between the pages (`sweeps.md#the-uncertainty-spec`).
 myst_heading_anchors = 3
 myst_enable_extensions = ["dollarmath", "colon_fence"]
-# Links to files outside the site (`../src/...`, `benchmarks/README.md`) are written as code in the pages.
+# No warning is suppressed: a link to a file outside the site (`../src/...`) is a warning, so the
+# pages name such files as code (`benchmarks/README.md`); the README's own links: include_readme.
 suppress_warnings: list[str] = []
 
 # Notebooks: executed at every build, so they run against the code as it is; a failing
@@ -75,9 +76,10 @@ numpydoc_xref_param_type = False
 nitpicky = True
 nitpick_ignore_regex = [
     (r"py:.*", r"(.*\.)?_[A-Za-z].*"),  # private names (quasivel._kernel, _WINDOW) are not documented
-    (r"py:func", r".*_cmd"),  # the click commands (objects of click, not documented functions): see the CLI pages
-    (r"py:.*", r"(plotly|distributed|fmpy|control|cffi|playwright|bokeh|pyarrow|numpy|np|scipy|pathlib|click|pydantic|numba|matplotlib|collections|typing|dask|enum|"
-               r"concurrent|sqlite3|dataclasses|abc|os|io|builtins)(\..*)?"),
+    (r"py:func", r".*_cmd"),  # click commands: click objects, which autodoc leaves out (their reference is --help)
+    (r"py:.*", r"(plotly|distributed|fmpy|control|cffi|playwright|bokeh|pyarrow|numpy|np|scipy|pathlib|click|"
+               r"pydantic|numba|matplotlib|collections|typing|dask|enum|concurrent|sqlite3|dataclasses|abc|os|io|"
+               r"builtins)(\..*)?"),
     (r"py:class", r"(ndarray|ArrayLike|NDArray|Path|Callable|Sequence|Mapping|Iterable|Iterator|Any|"
                   r"BaseModel|Figure|Generator|Enum|Exception|ValueError|float|int|str|bool|dict|list|tuple)"),
 ]
