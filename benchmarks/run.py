@@ -76,9 +76,11 @@ def bench_batch(quick):
     sc = qv.load_scenario("case3")
     rng = np.random.default_rng(0)
     B = 200 if quick else 1000
-    plants = [sc.plant.scaled(mass=rng.uniform(0.8, 1.2), added_mass=rng.uniform(0.7, 1.3),
+    # mass and buoyancy scaled together: the perturbed vehicle stays neutrally buoyant, as case3's is
+    # (with W = m g following the mass and B kept, some draws pitch over to +-90 deg within 60 s)
+    plants = [sc.plant.scaled(mass=f, buoyancy=f, added_mass=rng.uniform(0.7, 1.3),
                               linear_damping=rng.uniform(0.5, 1.5), quadratic_damping=rng.uniform(0.5, 1.5))
-              for _ in range(B)]
+              for f in rng.uniform(0.8, 1.2, size=B)]
     dt, T = 0.01, 60.0
     qv.simulate_batch(sc, plants[:2], dt=dt, t_final=0.1)  # compile / load
     t_b = median_time(lambda: qv.simulate_batch(sc, plants, dt=dt, t_final=T), 3)
