@@ -124,15 +124,11 @@ def markdown_table(lines) -> str:
 
 
 def _page(title: str, body: str) -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
     from plotly.offline import get_plotlyjs
 
-    try:
-        ver = version("quasivel")
-    except PackageNotFoundError:  # pragma: no cover - a source tree that is not installed
-        ver = "(not installed)"
-    return _PAGE.substitute(title=_esc(title), body=body, plotlyjs=get_plotlyjs(), version=_esc(ver),
+    from .. import __version__
+
+    return _PAGE.substitute(title=_esc(title), body=body, plotlyjs=get_plotlyjs(), version=_esc(__version__),
                             max_points=MAX_POINTS)
 
 

@@ -29,13 +29,6 @@ _NU_UNITS = {6: ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s"), 3: ("m/s", "m/
 _TAU_UNITS = {6: ("N", "N", "N", "N m", "N m", "N m"), 3: ("N", "N", "N m")}
 
 
-def quasivel_version() -> str:
-    """The running quasivel's version, ``quasivel.__version__``."""
-    import quasivel
-
-    return str(quasivel.__version__)
-
-
 def _cell(strings) -> np.ndarray:
     """A 1 x k MATLAB cell array of strings."""
     strings = list(strings)
@@ -76,6 +69,7 @@ def mat_metadata(result) -> dict:
     result : Result
         The run.
     """
+    from .. import __version__
     from ..result import _ETA_LABELS, _TAU_LABELS
 
     n = result.dof
@@ -94,7 +88,7 @@ def mat_metadata(result) -> dict:
             "z": _cell(u.removesuffix("/s") for u in _NU_UNITS[n]), "lyapunov": "J",
             "quasi_velocity_energy": "J",
         },
-        quasivel_version=quasivel_version(),
+        quasivel_version=__version__,
     )
     return meta
 

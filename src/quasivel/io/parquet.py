@@ -37,11 +37,11 @@ def write_parquet(result, path) -> Path:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from .mat import quasivel_version
+    from .. import __version__
 
     path = Path(path)
     table = pa.table({k: np.ascontiguousarray(v, dtype=float) for k, v in result.columns().items()})
-    meta = json.dumps({**result.metadata, "quasivel_version": quasivel_version()})
+    meta = json.dumps({**result.metadata, "quasivel_version": __version__})
     table = table.replace_schema_metadata({METADATA_KEY: meta.encode()})
     pq.write_table(table, path, compression="zstd")
     return path
