@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _kernel
+from ._config import _short
 from .errors import ConfigError
 
 __all__ = ["VelocityReference", "paper39", "constant", "sinusoids", "piecewise_linear"]
@@ -35,11 +36,6 @@ def _numbers(x, key: str, what: str) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise ConfigError(f"has non-finite entries (nan or inf): {_short(x)}", key=key)
     return a
-
-
-def _short(x, width: int = 60) -> str:
-    r = repr(x)
-    return r if len(r) <= width else r[: width - 3] + "..."
 
 
 def _check_velocities(a: np.ndarray, key: str) -> None:
