@@ -98,14 +98,6 @@ def round_up(x: float, digits: int = 4) -> float:
     return y if y >= x else float(np.nextafter(y, math.inf))
 
 
-def _writable(out, source) -> Path:
-    try:
-        return check_output_path(out, source)
-    except ConfigError as exc:
-        raise ConfigError(exc.problem.replace("tuned scenario", "robust scenario").replace("being tuned", "read"),
-                          source=exc.source, key=exc.key) from None
-
-
 def _vec(a) -> str:
     return "[" + ", ".join(f"{x:.4g}" for x in a) + "]"
 
@@ -161,7 +153,7 @@ def robust_bound_cmd(scenario, spec, around, samples, seed, safety, ball, candid
     from .scenarios import load_scenario
 
     sc = load_scenario(scenario)
-    _writable(out, str(_config.resolve("scenarios", scenario)))  # before the work, not after
+    check_output_path(out, str(_config.resolve("scenarios", scenario)), what="robust")  # before the work, not after
     result = robust_bound(sc, spec, samples=samples, seed=seed, safety=safety,
                           error_ball=parse_error_ball(ball, sc.plant.dof), around=around, candidates=candidates,
                           refine=refine, dt=dt, entrywise=entrywise)
@@ -232,7 +224,7 @@ def write_robust_scenario(result: RobustBound, out, *, command: str | None = Non
     if result.spec is None:
         raise ConfigError("the bound was computed over given plants, not a box: no [uncertainty] table to write")
     src = Path(s["source"])
-    out = _writable(out, s["source"])
+    out = check_output_path(out, s["source"], what="robust")
     text = src.read_text(encoding="utf-8")
     data = tomllib.loads(text)
     out_dir = out.absolute().parent

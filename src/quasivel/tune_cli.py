@@ -89,8 +89,8 @@ def tune(scenario, controller, robust, seed, maxiter, popsize, dt, t_final, grou
 
 
 # ----------------------------------------------------------------------------- the tuned scenario file
-def check_output_path(out, source: str | None = None) -> Path:
-    """Raise ConfigError now if the tuned scenario cannot be written to ``out`` (before a long search).
+def check_output_path(out, source: str | None = None, what: str = "tuned") -> Path:
+    """Raise ConfigError now if the written scenario cannot be written to ``out`` (before a long search).
 
     Parameters
     ----------
@@ -99,14 +99,16 @@ def check_output_path(out, source: str | None = None) -> Path:
         writable folder. Missing folders are created; the file is opened for
         appending (and removed again if it did not exist).
     source : str, optional
-        The scenario file being tuned.
+        The scenario file being tuned (or read).
+    what : str, optional
+        What the written scenario is, for the message: ``"tuned"`` or ``"robust"``.
     """
     out = Path(out)
-    where = f"cannot write the tuned scenario to {out}"
+    where = f"cannot write the {what} scenario to {out}"
     if out.is_dir():
         raise ConfigError(f"{where}: is a directory; give a file name such as tuned.toml")
     if source is not None and out.exists() and out.resolve() == Path(source).resolve():
-        raise ConfigError(f"{where}: it is the scenario being tuned")
+        raise ConfigError(f"{where}: it is the scenario being {'tuned' if what == 'tuned' else 'read'}")
     parent = out.absolute().parent
     while not parent.exists():
         parent = parent.parent
