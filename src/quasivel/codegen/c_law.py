@@ -13,8 +13,10 @@ previous error and whether there was one). One step computes tau from the curren
 then ``z_{k+1} = z_k + h gate (nu_d - nu)`` with ``h = QV_PERIOD`` and ``gate`` 1, or 0 on an
 axis a PID's anti-windup holds: the discrete form of the kernel's gated ``z_dot`` (14).
 
-Thruster allocation does not exist in the package yet (issue 8), so no ``qv_law_thrust`` is
-generated: the law ends at the generalized force tau. The contract is in docs/codegen.md.
+With ``[actuators] allocation = true`` the step also allocates the saturated tau to the
+thrusters (:mod:`quasivel.codegen.c_alloc`, the kernel's ``allocate_into``) and
+``qv_law_thrust`` returns the commanded thrust of the last step; without allocation ``QV_K`` is 0
+and ``qv_law_thrust`` writes nothing and returns 0. The contract is in docs/codegen.md.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 
-__all__ = ["CLaw", "c_law", "control_period", "write_c_law", "c_double", "RESULT_CODES"]
+__all__ = ["CLaw", "c_law", "control_period", "write_c_law", "c_double", "c_array", "RESULT_CODES"]
 
 #: Codes ``qv_law_step`` returns (0 is success); the header defines them by these names.
 RESULT_CODES = {"QV_OK": 0, "QV_ERR_ETA": 1, "QV_ERR_NU": 2, "QV_ERR_NU_D": 3, "QV_ERR_NU_D_DOT": 4,
@@ -87,6 +89,10 @@ class CLaw:
         Whether some axis is clipped to a finite ``tau_max``.
     robust : bool
         Whether the robust term of (37) is on (some ``beta_i > 0``).
+    k : int
+        Thrusters the step allocates to (``QV_K``); 0 without allocation.
+    allocation : str or None
+        The allocation method (``"qp"``, ``"pinv"``), None without allocation.
     """
 
     header: str
@@ -96,9 +102,24 @@ class CLaw:
     controller: str
     saturated: bool
     robust: bool
+    k: int = 0
+    allocation: str | None = None
 
 
-def _array(name: str, values, comment: str, per_line: int = 6) -> str:
+def c_array(name: str, values, comment: str, per_line: int = 6) -> str:
+    """A ``static const double name[]`` definition of ``values`` (flattened) under a comment.
+
+    Parameters
+    ----------
+    name : str
+        The C identifier.
+    values : array_like
+        The numbers (:func:`c_double` each).
+    comment : str
+        What they are, with units.
+    per_line : int
+        Numbers per line.
+    """
     import numpy as np
 
     vals = [c_double(v) for v in np.asarray(values, dtype=float).ravel()]
@@ -130,6 +151,7 @@ def c_law(scenario, controller: str | None = None) -> CLaw:
     import numpy as np
 
     from ..sim import _kernel
+    from .c_alloc import c_alloc
 
     ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
     n = int(ctrl.model.dof)
@@ -151,36 +173,44 @@ def c_law(scenario, controller: str | None = None) -> CLaw:
     tau_max = c[TMAX:TMAX + n]
     saturated = bool(np.any(np.isfinite(tau_max)))
     robust = bool(c[ROB] > 0.0)
+    alloc = c_alloc(scenario)
+    k = 0 if alloc is None else alloc.k
+    method = "none" if alloc is None else alloc.method
     from .. import __version__
 
     origin = Path(scenario.source).name if scenario.source else f"scenario {scenario.name}"
     tag = f"{ctrl.name} law of scenario {scenario.name}, {n} DOF"
     origin = f"{origin} by quasivel {__version__}"
     header = _HEADER.format(tag=tag, origin=origin, n=n, period=c_double(h), name=ctrl.name,
-                            saturated=int(saturated), robust=int(robust),
+                            saturated=int(saturated), robust=int(robust), k=k, allocation=int(k > 0),
+                            method=method,
                             codes="\n".join(f"#define {k:<16s} {v}" for k, v in RESULT_CODES.items()))
     data = "\n".join([
-        _array("qv_M", c[0:nn], "M of the controller's model (kg, kg m, kg m^2), row-major; zeros for a "
+        c_array("qv_M", c[0:nn], "M of the controller's model (kg, kg m, kg m^2), row-major; zeros for a "
                                 "model-free law"),
-        _array("qv_D_lin", c[nn:2 * nn], "linear damping D_lin (N s/m, N m s/rad), row-major"),
-        _array("qv_D_quad", c[2 * nn:3 * nn], "quadratic damping D_quad, D[i][j] = D_lin[i][j] + D_quad[i][j] |nu_j|"),
-        _array("qv_K_D", c[KD:KD + nn], "velocity gain K_D (Upsilon^-T k_D Upsilon^-1 of (27) for gvc), row-major"),
-        *([_array("qv_hydro", c[H:H + 8], "[W, B (N), r_g (m, 3), r_b (m, 3)] for g(eta) (Fossen 2011, eq. 4.6)",
+        c_array("qv_D_lin", c[nn:2 * nn], "linear damping D_lin (N s/m, N m s/rad), row-major"),
+        c_array("qv_D_quad", c[2 * nn:3 * nn], "quadratic damping D_quad, D[i][j] = D_lin[i][j] + D_quad[i][j] |nu_j|"),
+        c_array("qv_K_D", c[KD:KD + nn], "velocity gain K_D (Upsilon^-T k_D Upsilon^-1 of (27) for gvc), row-major"),
+        *([c_array("qv_hydro", c[H:H + 8], "[W, B (N), r_g (m, 3), r_b (m, 3)] for g(eta) (Fossen 2011, eq. 4.6)",
                   per_line=4)] if n == 6 else []),
-        _array("qv_k_I", c[KI:KI + n], "integral gain k_I of (13)/(28) (K_I of a PID)"),
-        _array("qv_Lambda", c[LAM:LAM + n], "Lambda of nu_r = nu_d + Lambda z (15)"),
-        _array("qv_tau_max", tau_max, "actuator limits (N, N m); HUGE_VAL: the axis is not saturated"),
-        _array("qv_g1", c[G1:G1 + n], "the kind's gain 1: computed torque K_P, smc K, pid K_D"),
-        _array("qv_g2", c[G2:G2 + n], "the kind's gain 2: computed torque K_I, smc phi, pid anti-windup (1 on)"),
-        _array("qv_beta", c[BETA:BETA + n], "beta of the robust term of (37)"),
-        _array("qv_phi", c[PHI:PHI + n], "boundary layer phi of (37); 0: the sign function, sgn(0) = 0"),
-        _array("qv_Upsilon_inv", c[UI:UI + nn], "Upsilon^-1 of the controller's model (I without one), s_xi = "
+        c_array("qv_k_I", c[KI:KI + n], "integral gain k_I of (13)/(28) (K_I of a PID)"),
+        c_array("qv_Lambda", c[LAM:LAM + n], "Lambda of nu_r = nu_d + Lambda z (15)"),
+        c_array("qv_tau_max", tau_max, "actuator limits (N, N m); HUGE_VAL: the axis is not saturated"),
+        c_array("qv_g1", c[G1:G1 + n], "the kind's gain 1: computed torque K_P, smc K, pid K_D"),
+        c_array("qv_g2", c[G2:G2 + n], "the kind's gain 2: computed torque K_I, smc phi, pid anti-windup (1 on)"),
+        c_array("qv_beta", c[BETA:BETA + n], "beta of the robust term of (37)"),
+        c_array("qv_phi", c[PHI:PHI + n], "boundary layer phi of (37); 0: the sign function, sgn(0) = 0"),
+        c_array("qv_Upsilon_inv", c[UI:UI + nn], "Upsilon^-1 of the controller's model (I without one), s_xi = "
                                                "Upsilon^-1 s"),
     ])
+    on = alloc is not None
     source = _SOURCE.format(tag=tag, origin=origin, data=data, kind=kinds[kind], robust=int(robust),
-                            coriolis=_CORIOLIS[n], restoring=_RESTORING if n == 6 else "")
+                            coriolis=_CORIOLIS[n], restoring=_RESTORING if n == 6 else "",
+                            alloc=alloc.source if on else "", member=_F_MEMBER if on else "",
+                            init=_F_INIT if on else "", thrust=_THRUST_ON if on else _THRUST_OFF,
+                            allocate=_F_ALLOCATE if on else "")
     return CLaw(header=header, source=source, n=n, period=h, controller=ctrl.name, saturated=saturated,
-                robust=robust)
+                robust=robust, k=k, allocation=None if alloc is None else alloc.method)
 
 
 def write_c_law(scenario, out, controller: str | None = None) -> tuple[Path, Path]:
@@ -214,7 +244,9 @@ _HEADER = """\
  * Dependency-free C99 (libm only): no allocation, no mutable global state. Call qv_law_step
  * once per control period QV_PERIOD; it computes tau from the current integral z_k, then
  * updates z_{{k+1}} = z_k + QV_PERIOD * gate * (nu_d - nu) (gate 1, or 0 on an axis a PID's
- * anti-windup holds). Thruster allocation is not generated (quasivel has none yet).
+ * anti-windup holds). With QV_ALLOCATION 1 the step also allocates the saturated tau to the
+ * QV_K thrusters (tau = T f, f_min <= f <= f_max; method QV_ALLOC_METHOD) and qv_law_thrust
+ * returns that commanded thrust; with QV_ALLOCATION 0, QV_K is 0 and qv_law_thrust returns 0.
  * Units: SI (m, rad, m/s, rad/s, N, N m); eta = [position, zyx Euler angles], nu body-fixed.
  */
 #ifndef QV_LAW_H
@@ -231,7 +263,10 @@ extern "C" {{
 #define QV_LAW_NAME "{name}"  /* the control law */
 #define QV_SATURATED {saturated}       /* 1: tau is clipped to +-tau_max on some axis */
 #define QV_ROBUST {robust}          /* 1: the robust term beta sat(s_xi / phi) of (37) is on */
-#define QV_LAW_DOUBLES (3 * QV_N + 1)  /* a double[QV_LAW_DOUBLES] holds one qv_law (static storage) */
+#define QV_K {k}              /* thrusters the step allocates to (0: no allocation, tau is the output) */
+#define QV_ALLOCATION {allocation}     /* 1: qv_law_step also allocates tau to the thrusters */
+#define QV_ALLOC_METHOD "{method}"  /* "qp": exact box-constrained least squares, "pinv": clipped pseudo-inverse */
+#define QV_LAW_DOUBLES (3 * QV_N + 1 + QV_K)  /* a double[QV_LAW_DOUBLES] holds one qv_law (static storage) */
 
 /* qv_law_step's result: 0, or which input holds a non-finite number (state then unchanged) */
 {codes}
@@ -243,6 +278,8 @@ int    qv_law_step(qv_law *s, const double eta[QV_N], const double nu[QV_N],
                    const double nu_d[QV_N], const double nu_d_dot[QV_N], double tau[QV_N]);
 void   qv_law_z(const qv_law *s, double z[QV_N]);              /* the integral z (m, rad) */
 void   qv_law_tau_cmd(const qv_law *s, double tau_cmd[QV_N]);  /* tau of the last step before saturation */
+int    qv_law_thrust(const qv_law *s, double *f);  /* f[0..QV_K-1] = thrust commanded by the last step (N);
+                                                      returns QV_K (0 without allocation: f untouched) */
 
 #ifdef __cplusplus
 }}
@@ -251,6 +288,37 @@ void   qv_law_tau_cmd(const qv_law *s, double tau_cmd[QV_N]);  /* tau of the las
 #endif /* QV_LAW_H */
 """
 
+_F_MEMBER = "    double f[QV_K];       /* thrust f_cmd commanded by the last step (N) */\n"
+_F_INIT = "    for (i = 0; i < QV_K; ++i)\n        s->f[i] = 0.0;\n"
+_THRUST_ON = """\
+int qv_law_thrust(const qv_law *s, double *f)
+{
+    int j;
+    for (j = 0; j < QV_K; ++j)
+        f[j] = s->f[j];
+    return QV_K;
+}
+"""
+_THRUST_OFF = """\
+int qv_law_thrust(const qv_law *s, double *f)
+{
+    (void)s;  /* no allocation: there is no thrust to return */
+    (void)f;
+    return 0;
+}
+"""
+# the allocation of the saturated tau, before any state changes (the kernel's allocate_into)
+_F_ALLOCATE = """\
+    {
+        double f_new[QV_K];
+        qv_allocate(ta, f_new);
+        for (j = 0; j < QV_K; ++j)
+            if (!isfinite(f_new[j]))
+                return QV_ERR_RESULT;
+        for (j = 0; j < QV_K; ++j)
+            s->f[j] = f_new[j];
+    }
+"""
 _CORIOLIS = {
     6: """\
     /* C v = [v2 x a1, v1 x a1 + v2 x a2], a = M nu (Fossen 2011, Thm. 3.2) */
@@ -304,7 +372,7 @@ struct qv_law {{
     double e_prev[QV_N];  /* PID: the velocity error nu_d - nu of the last step */
     double started;       /* PID: 1 after the first step (the derivative term is on) */
     double tau_cmd[QV_N]; /* commanded tau of the last step (N, N m) */
-}};
+{member}}};
 
 /* C99 static assertion: a double[QV_LAW_DOUBLES] holds a qv_law */
 typedef char qv_law_fits[(sizeof(struct qv_law) <= QV_LAW_DOUBLES * sizeof(double)) ? 1 : -1];
@@ -313,6 +381,7 @@ static const int qv_kind = {kind};
 static const int qv_robust = {robust};
 
 {data}
+{alloc}
 size_t qv_law_size(void)
 {{
     return sizeof(struct qv_law);
@@ -326,7 +395,7 @@ void qv_law_init(qv_law *s)
         s->e_prev[i] = 0.0;
         s->tau_cmd[i] = 0.0;
     }}
-    s->started = 0.0;
+{init}    s->started = 0.0;
 }}
 
 void qv_law_z(const qv_law *s, double z[QV_N])
@@ -343,6 +412,7 @@ void qv_law_tau_cmd(const qv_law *s, double tau_cmd[QV_N])
         tau_cmd[i] = s->tau_cmd[i];
 }}
 
+{thrust}
 static int qv_finite(const double v[QV_N])
 {{
     int i;
@@ -436,7 +506,7 @@ int qv_law_step(qv_law *s, const double eta[QV_N], const double nu[QV_N],
     }}
     if (!qv_finite(tc) || !qv_finite(z_next))
         return QV_ERR_RESULT;
-    for (i = 0; i < QV_N; ++i) {{
+{allocate}    for (i = 0; i < QV_N; ++i) {{
         s->z[i] = z_next[i];
         s->e_prev[i] = e[i];
         s->tau_cmd[i] = tc[i];

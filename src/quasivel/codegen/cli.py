@@ -28,12 +28,18 @@ def codegen(scenario, out, controller):
     The controller with its model's constants baked in, tau saturated where the scenario
     saturates, the robust term of (37) where it has a beta; one qv_law_step per control
     period (the scenario's control_period, else its dt) computes tau and integrates z.
-    No thruster allocation (quasivel has none yet). See docs/codegen.md.
+    With [actuators] allocation = true it also allocates tau to the thrusters (qv_law_thrust).
+    See docs/codegen.md.
     """
     from ..sim.scenarios import load_scenario
-    from .c_law import control_period, write_c_law
+    from .c_law import c_law, control_period
 
     sc = load_scenario(scenario)
-    h, c = write_c_law(sc, out, controller)
-    click.echo(f"{sc.name}: wrote {h} and {c} ({controller or sc.controller.name} law, {sc.plant.dof} DOF, "
-               f"QV_PERIOD = {control_period(sc):g} s); build with: cc -std=c99 -O2 -c {c} (link with -lm)")
+    law = c_law(sc, controller)
+    out.mkdir(parents=True, exist_ok=True)
+    h, c = out / "qv_law.h", out / "qv_law.c"
+    h.write_text(law.header)
+    c.write_text(law.source)
+    alloc = f", {law.allocation} allocation to {law.k} thrusters" if law.k else ""
+    click.echo(f"{sc.name}: wrote {h} and {c} ({law.controller} law, {law.n} DOF, "
+               f"QV_PERIOD = {control_period(sc):g} s{alloc}); build with: cc -std=c99 -O2 -c {c} (link with -lm)")
