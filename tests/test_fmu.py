@@ -107,11 +107,14 @@ class Slave:
         self.s.freeInstance()
 
 
-def _cosimulate(sc, fmus, key, tmp):
-    """Plant FMU + controller FMU, connected here: a Gauss-Seidel master at h = the control period."""
+def _cosimulate(sc, fmus, key, tmp, **gains):
+    """Plant FMU + controller FMU, connected here: a Gauss-Seidel master at h = the control period.
+
+    ``gains``: the controller FMU's gain parameters to set, by block (``k_I=[...]``).
+    """
     n, h = sc.plant.dof, sc.control_period
     plant = Slave(fmus[(key, "plant")], tmp, "plant").start()
-    ctrl = Slave(fmus[(key, "controller")], tmp, "ctrl").start()
+    ctrl = Slave(fmus[(key, "controller")], tmp, "ctrl").start(**gains)
     steps = round(T_FINAL / h)
     nu, tau = np.empty((steps + 1, n)), np.empty((steps + 1, n))
     for k in range(steps + 1):
@@ -350,6 +353,58 @@ def test_wrapper_compiles_against_the_standard_headers(fmus, tmp_path):
                                   "-fPIC", "-fvisibility=hidden", *extra, *srcs, "-o", str(d / "x.so"), "-lm"],
                                  capture_output=True, text=True)
             assert res.returncode == 0, f"{part} {extra}: {res.stderr}"
+
+
+@pytest.mark.parametrize("key", ["case3", "cs2"])
+def test_gain_parameters_change_the_loop_as_in_quasivel(fmus, scenarios, key, tmp_path):
+    """k_D (K_D re-derived through Upsilon), k_I and Lambda set as FMI parameters: quasivel run with those gains."""
+    sc = scenarios[key]
+    n, h = sc.plant.dof, sc.control_period
+    md = read_model_description(str(fmus[(key, "controller")].path))
+    params = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+    assert sorted(params) == sorted(f"{g}_{i + 1}" for g in ("k_D", "k_I", "Lambda") for i in range(n))
+    assert all(v.variability == "fixed" for v in params.values())
+    for g in ("k_D", "k_I", "Lambda"):
+        assert [float(params[f"{g}_{i + 1}"].start) for i in range(n)] == list(getattr(sc.controller, g))
+    gains = {g: np.array(getattr(sc.controller, g), dtype=float) for g in ("k_D", "k_I", "Lambda")}
+    gains["k_D"][n - 1] *= 2.0
+    gains["k_I"][1] *= 3.0
+    gains["Lambda"][0] *= 0.5
+    changed = dataclasses.replace(sc.controller, **gains)
+    discrete = dataclasses.replace(sc, controller=changed, options={**sc.options, "integrator": "discrete"})
+    r = discrete.simulate(t_final=T_FINAL, log_every=round(h / sc.options["dt"]))
+    base = dataclasses.replace(sc, options={**sc.options, "integrator": "discrete"}).simulate(
+        t_final=T_FINAL, log_every=round(h / sc.options["dt"]))
+    assert np.max(np.abs(base.nu - r.nu)) > 1e4 * NU_TOL, "the changed gains must change the run"
+    # the closed-loop FMU with FMPy's start_values
+    start = {f"{g}_{i + 1}": float(v[i]) for g, v in gains.items() for i in range(n)}
+    res = simulate_fmu(str(fmus[(key, "closed-loop")].path), stop_time=T_FINAL, output_interval=h,
+                       start_values=start)
+    nu_cl = np.column_stack([res[f"nu_{i + 1}"] for i in range(n)])
+    assert nu_cl.shape == r.nu.shape and np.max(np.abs(nu_cl - r.nu)) <= NU_TOL
+    # the plant FMU + the controller FMU with its parameters set before initialization
+    nu_co, tau_co = _cosimulate(sc, fmus, key, tmp_path, **gains)
+    assert np.max(np.abs(nu_co - r.nu)) <= NU_TOL
+    assert np.max(np.abs(tau_co - r.tau)) <= 1e-6 * max(1.0, np.max(np.abs(r.tau)))
+    print(f"{key}: gains changed, max |nu_FMU - nu_quasivel run|: closed-loop FMU {np.max(np.abs(nu_cl - r.nu)):.1e}, "
+          f"plant + controller FMUs {np.max(np.abs(nu_co - r.nu)):.1e} (m/s, rad/s); the change itself "
+          f"{np.max(np.abs(base.nu - r.nu)):.1e}")
+
+
+def test_bad_gain_parameter_is_refused_and_logged(fmus, tmp_path):
+    c = Slave(fmus[("cs2", "controller")], tmp_path, "g")
+    c.s.setupExperiment(startTime=0.0)
+    c.s.enterInitializationMode()
+    c.set("k_I", [5.0, -1.0, 5.0])
+    with pytest.raises(FMICallException):
+        c.s.exitInitializationMode()
+    assert any("k_I_2 = -1 is refused" in m for m in c.log), c.log
+    c.s.freeInstance()
+    ok = Slave(fmus[("cs2", "controller")], tmp_path, "ok").start(Lambda=[1.0, 2.0, 3.0])
+    with pytest.raises(FMICallException):  # fixed once initialized
+        ok.set("Lambda", [1.5, 1.5, 1.5])
+    assert any("Lambda_1 can be set only before" in m for m in ok.log)
+    ok.s.freeInstance()
 
 
 def test_variable_table():

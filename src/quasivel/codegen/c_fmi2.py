@@ -22,6 +22,11 @@ Semantics (docs/fmu.md):
 * closed loop: per control period ``QV_PERIOD``, ``QV_HOLD`` RK4 steps with tau held, then the
   law at the new state and ``nu_d(t)``, as the package's simulator does; the communication step
   is a whole number of control periods.
+
+The controller and the closed loop compile the law with ``tunable=True``
+(:mod:`quasivel.codegen.c_gains`): its gains are parameters (``QV_NGAINS`` of them from
+``QV_VR_GAIN``); those set away from their start values before ``fmi2ExitInitializationMode``
+are applied with ``qv_law_set_gain`` (and refused, fmi2Error, when it refuses them).
 """
 
 from __future__ import annotations

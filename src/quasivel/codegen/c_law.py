@@ -93,6 +93,9 @@ class CLaw:
         Thrusters the step allocates to (``QV_K``); 0 without allocation.
     allocation : str or None
         The allocation method (``"qp"``, ``"pinv"``), None without allocation.
+    gains : tuple
+        With ``tunable``: the tunable gains ``((name, values, description), ...)`` in the order
+        of ``qv_law_set_gain``'s blocks (:mod:`quasivel.codegen.c_gains`); else empty.
     """
 
     header: str
@@ -104,6 +107,7 @@ class CLaw:
     robust: bool
     k: int = 0
     allocation: str | None = None
+    gains: tuple = ()
 
 
 def c_array(name: str, values, comment: str, per_line: int = 6) -> str:
@@ -128,7 +132,7 @@ def c_array(name: str, values, comment: str, per_line: int = 6) -> str:
     return f"/* {comment} */\nstatic const double {name}[{len(vals)}] = {{\n    {body}\n}};\n"
 
 
-def c_law(scenario, controller: str | None = None) -> CLaw:
+def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLaw:
     """Generate the C law of ``scenario`` (its own controller, or ``controller`` by name).
 
     Parameters
@@ -138,6 +142,9 @@ def c_law(scenario, controller: str | None = None) -> CLaw:
     controller : str, optional
         A controller name resolved by :meth:`Scenario.controller_for` (e.g. ``"pid"``);
         default the scenario's own.
+    tunable : bool
+        Keep the gains in each ``qv_law`` and generate ``qv_law_set_gain``
+        (:mod:`quasivel.codegen.c_gains`; the FMUs' gain parameters); default ``static const``.
 
     Returns
     -------
@@ -152,6 +159,7 @@ def c_law(scenario, controller: str | None = None) -> CLaw:
 
     from ..sim import _kernel
     from .c_alloc import c_alloc
+    from .c_gains import tunable_parts
 
     ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
     n = int(ctrl.model.dof)
@@ -174,6 +182,7 @@ def c_law(scenario, controller: str | None = None) -> CLaw:
     saturated = bool(np.any(np.isfinite(tau_max)))
     robust = bool(c[ROB] > 0.0)
     alloc = c_alloc(scenario)
+    tun = tunable_parts(ctrl, kind) if tunable else None
     k = 0 if alloc is None else alloc.k
     method = "none" if alloc is None else alloc.method
     from .. import __version__
@@ -183,7 +192,8 @@ def c_law(scenario, controller: str | None = None) -> CLaw:
     origin = f"{origin} by quasivel {__version__}"
     header = _HEADER.format(tag=tag, origin=origin, n=n, period=c_double(h), name=ctrl.name,
                             saturated=int(saturated), robust=int(robust), k=k, allocation=int(k > 0),
-                            method=method,
+                            method=method, tunable=int(tunable), tun_doubles=tun["doubles"] if tun else "",
+                            tun_header=tun["header"] if tun else "",
                             codes="\n".join(f"#define {k:<16s} {v}" for k, v in RESULT_CODES.items()))
     data = "\n".join([
         c_array("qv_M", c[0:nn], "M of the controller's model (kg, kg m, kg m^2), row-major; zeros for a "
@@ -209,8 +219,18 @@ def c_law(scenario, controller: str | None = None) -> CLaw:
                             alloc=alloc.source if on else "", member=_F_MEMBER if on else "",
                             init=_F_INIT if on else "", thrust=_THRUST_ON if on else _THRUST_OFF,
                             allocate=_F_ALLOCATE if on else "")
+    if tun is not None:  # the step reads the instance's gains; the constants only initialize them
+        head, sep, step = source.partition("int qv_law_step(qv_law *s,")
+        for g in ("K_D", "k_I", "Lambda", "g1", "g2"):
+            step = step.replace(f"qv_{g}[", f"s->{g}[")
+        head = head.replace("/* commanded tau of the last step (N, N m) */\n",
+                            "/* commanded tau of the last step (N, N m) */\n" + tun["member"], 1)
+        head = head.replace("    s->started = 0.0;\n}", tun["init"] + "    s->started = 0.0;\n}", 1)
+        head = head.replace("\nsize_t qv_law_size(void)", tun["data"] + "\n" + tun["function"] + "\nsize_t qv_law_size(void)", 1)
+        source = head + sep + step
     return CLaw(header=header, source=source, n=n, period=h, controller=ctrl.name, saturated=saturated,
-                robust=robust, k=k, allocation=None if alloc is None else alloc.method)
+                robust=robust, k=k, allocation=None if alloc is None else alloc.method,
+                gains=tun["blocks"] if tun else ())
 
 
 def write_c_law(scenario, out, controller: str | None = None) -> tuple[Path, Path]:
@@ -266,7 +286,8 @@ extern "C" {{
 #define QV_K {k}              /* thrusters the step allocates to (0: no allocation, tau is the output) */
 #define QV_ALLOCATION {allocation}     /* 1: qv_law_step also allocates tau to the thrusters */
 #define QV_ALLOC_METHOD "{method}"  /* "qp": exact box-constrained least squares, "pinv": clipped pseudo-inverse */
-#define QV_LAW_DOUBLES (3 * QV_N + 1 + QV_K)  /* a double[QV_LAW_DOUBLES] holds one qv_law (static storage) */
+#define QV_LAW_TUNABLE {tunable}     /* 1: the gains are in each qv_law and qv_law_set_gain changes them */
+#define QV_LAW_DOUBLES (3 * QV_N + 1 + QV_K{tun_doubles})  /* a double[QV_LAW_DOUBLES] holds one qv_law (static storage) */
 
 /* qv_law_step's result: 0, or which input holds a non-finite number (state then unchanged) */
 {codes}
@@ -280,7 +301,7 @@ void   qv_law_z(const qv_law *s, double z[QV_N]);              /* the integral z
 void   qv_law_tau_cmd(const qv_law *s, double tau_cmd[QV_N]);  /* tau of the last step before saturation */
 int    qv_law_thrust(const qv_law *s, double *f);  /* f[0..QV_K-1] = thrust commanded by the last step (N);
                                                       returns QV_K (0 without allocation: f untouched) */
-
+{tun_header}
 #ifdef __cplusplus
 }}
 #endif

@@ -12,10 +12,16 @@ references are written (SI units, Euler angles; 3 DOF: surge, sway, yaw):
 * ``plant``: inputs ``tau_1..tau_n``; outputs ``eta_1..eta_n``, ``nu_1..nu_n``; parameters
   ``eta0_*``, ``nu0_*`` (the initial state, the scenario's by default);
 * ``controller``: inputs ``eta_*``, ``nu_*``, ``nu_d_*``, ``nu_d_dot_*``; output ``tau_*``
-  (direct feedthrough of the inputs, with the integral z held over the step);
-* ``closed-loop``: outputs ``eta_*``, ``nu_*``, ``nu_d_*``, ``tau_*``; parameters ``eta0_*``, ``nu0_*``.
+  (direct feedthrough of the inputs, with the integral z held over the step); parameters: the
+  law's gains (below);
+* ``closed-loop``: outputs ``eta_*``, ``nu_*``, ``nu_d_*``, ``tau_*``; parameters ``eta0_*``, ``nu0_*``
+  and the law's gains.
 
-The gains and the vehicle's constants are compiled in (regenerate to change them).
+The gains are parameters ``<gain>_<axis>`` (``k_D_1``, ``k_I_1``, ``Lambda_1``, ... for gvc and
+slotine_li; the other laws' names in :mod:`quasivel.codegen.c_gains`), ``variability="fixed"``,
+their start values the scenario's: set before ``fmi2ExitInitializationMode``, they are applied
+to the law as quasivel applies them (K_D re-derived from k_D). The vehicle's constants, the
+model's and the reference are compiled in (regenerate to change them).
 """
 
 from __future__ import annotations
@@ -79,13 +85,14 @@ class FmuVariable:
     vr : int
         Value reference (0, 1, ... in the order of the table).
     block : str
-        ``eta``, ``nu``, ``tau``, ``nu_d``, ``nu_d_dot``, ``eta0`` or ``nu0``.
+        ``eta``, ``nu``, ``tau``, ``nu_d``, ``nu_d_dot``, ``eta0``, ``nu0`` or ``gain``.
     causality : str
         ``input``, ``output`` or ``parameter``.
     start : float or None
         Start value (inputs and parameters); None for outputs (initial ``calculated``).
     unit : str
-        SI unit (``m``, ``rad``, ``m/s``, ``rad/s``, ``m/s2``, ``rad/s2``, ``N``, ``N.m``).
+        SI unit (``m``, ``rad``, ``m/s``, ``rad/s``, ``m/s2``, ``rad/s2``, ``N``, ``N.m``); empty
+        for a gain (its unit depends on the axis).
     description : str
         What it is, e.g. ``heave velocity w (nu, body frame)``.
     """
@@ -130,7 +137,7 @@ class Fmu:
     variables: tuple
 
 
-def fmu_variables(part: str, n: int, eta0=None, nu0=None) -> list[FmuVariable]:
+def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=()) -> list[FmuVariable]:
     """The variable table of ``part`` for ``n`` degrees of freedom.
 
     Parameters
@@ -140,6 +147,9 @@ def fmu_variables(part: str, n: int, eta0=None, nu0=None) -> list[FmuVariable]:
         Degrees of freedom.
     eta0, nu0 : array_like, optional
         Start values of the parameters ``eta0_*`` and ``nu0_*`` (zero by default).
+    gains : sequence of (name, values, description), optional
+        The law's tunable gains (:attr:`quasivel.codegen.c_law.CLaw.gains`): parameters of the
+        controller and the closed loop, after the other variables.
     """
     starts = {"eta0": list(eta0) if eta0 is not None else [0.0] * n,
               "nu0": list(nu0) if nu0 is not None else [0.0] * n}
@@ -152,6 +162,11 @@ def fmu_variables(part: str, n: int, eta0=None, nu0=None) -> list[FmuVariable]:
             start = None if causality == "output" else float(starts[block][i]) if block in starts else 0.0
             out.append(FmuVariable(name=f"{block}_{i + 1}", vr=len(out), block=block, causality=causality,
                                    start=start, unit=unit, description=_WHAT[block].format(d=what, s=sym)))
+    if part != "plant":
+        for name, values, what in gains:
+            for i, value in enumerate(values):
+                out.append(FmuVariable(name=f"{name}_{i + 1}", vr=len(out), block="gain", causality="parameter",
+                                       start=float(value), unit="", description=what.format(i=i + 1)))
     return out
 
 
@@ -176,6 +191,7 @@ def model_identifier(scenario_name: str, part: str) -> str:
 def _dependencies(part: str, n: int, variables: list[FmuVariable]) -> tuple[dict, dict]:
     """``{output name: [indices]}`` for ModelStructure/Outputs and for InitialUnknowns (1-based indices)."""
     index = {v.name: v.vr + 1 for v in variables}
+    gains = [v.vr + 1 for v in variables if v.block == "gain"]
     outputs, initial = {}, {}
     for v in variables:
         if v.causality != "output":
@@ -184,14 +200,15 @@ def _dependencies(part: str, n: int, variables: list[FmuVariable]) -> tuple[dict
             eta = [4, 5] if n == 6 else []
             deps = [index[f"eta_{i}"] for i in eta] + [index[f"{b}_{i + 1}"] for b in ("nu", "nu_d", "nu_d_dot")
                                                        for i in range(n)]
-            outputs[v.name] = initial[v.name] = sorted(deps)
+            outputs[v.name] = sorted(deps)
+            initial[v.name] = sorted(deps + gains)
             continue
         outputs[v.name] = []  # no direct feedthrough (the plant) or no inputs (the closed loop)
         i = v.name.rsplit("_", 1)[1]
         if v.block in ("eta", "nu"):
             initial[v.name] = [index[f"{v.block}0_{i}"]]
         elif v.block == "tau":  # the closed loop's first force: the law at the initial state
-            initial[v.name] = sorted(index[f"{b}0_{k + 1}"] for b in ("eta", "nu") for k in range(n))
+            initial[v.name] = sorted([index[f"{b}0_{k + 1}"] for b in ("eta", "nu") for k in range(n)] + gains)
         else:
             initial[v.name] = []
     return outputs, initial
@@ -205,7 +222,7 @@ def _xml(part: str, scenario, ident: str, guid: str, n: int, variables, step: fl
     stop = min(t_final, 1000 * step) if part == "controller" else t_final
     variable_step = "false" if part == "controller" else "true"
     desc = f"{part} of scenario {scenario.name} (quasivel): {scenario.description or scenario.name}"
-    units = sorted({v.unit for v in variables})
+    units = sorted({v.unit for v in variables if v.unit})
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(ident)} guid={quoteattr(guid)}',
              f'  description={quoteattr(desc)}',
@@ -237,7 +254,8 @@ def _xml(part: str, scenario, ident: str, guid: str, n: int, variables, step: fl
         elif v.causality == "input":
             attrs, real = 'variability="continuous"', f'<Real unit="{v.unit}" start="{v.start!r}"/>'
         else:
-            attrs, real = 'variability="fixed" initial="exact"', f'<Real unit="{v.unit}" start="{v.start!r}"/>'
+            unit = f' unit="{v.unit}"' if v.unit else ""
+            attrs, real = 'variability="fixed" initial="exact"', f'<Real{unit} start="{v.start!r}"/>'
         lines += [f'    <!-- index {v.vr + 1} -->',
                   f'    <ScalarVariable name="{v.name}" valueReference="{v.vr}" description={quoteattr(v.description)}'
                   f' causality="{v.causality}" {attrs}>',
@@ -261,23 +279,24 @@ def _compiler() -> str:
 
 
 def _sources(scenario, part: str, controller: str | None):
-    """The generated C files ``{name: text}`` of ``part``, the control period and dt."""
+    """The generated C files ``{name: text}`` of ``part``, the control period, dt and the law's gains."""
     from .c_law import c_law, control_period
     from .c_plant import c_plant, plant_step
     from .c_reference import c_reference
 
     dt, period = plant_step(scenario), control_period(scenario)
-    files = {}
+    files, gains = {}, ()
     if part != "controller":
         plant = c_plant(scenario.plant, dt)
         files.update({"qv_plant.h": plant.header, "qv_plant.c": plant.source})
     if part != "plant":
-        law = c_law(scenario, controller)
+        law = c_law(scenario, controller, tunable=True)
         files.update({"qv_law.h": law.header, "qv_law.c": law.source})
+        gains = law.gains
     if part == "closed-loop":
         ref = c_reference(scenario.reference)
         files.update({"qv_reference.h": ref.header, "qv_reference.c": ref.source})
-    return files, dt, period
+    return files, dt, period, gains
 
 
 #: Scenario options the FMUs reproduce; an option of a real vehicle's table (a current, thrusters,
@@ -331,7 +350,7 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
         raise QuasivelError(f"FMUs are built for linux64 only; this is {sys.platform}")
     _check_features(scenario)
     try:
-        files, dt, period = _sources(scenario, part, controller)
+        files, dt, period, gains = _sources(scenario, part, controller)
     except ConfigError as exc:  # name the scenario's file
         raise exc.located(scenario.source) from None
     hold = round(period / dt)
@@ -339,7 +358,7 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
         raise ConfigError(f"the control period {period:g} s is not a whole multiple of dt = {dt:g} s",
                           source=scenario.source, key="control_period")
     n = int(scenario.plant.dof)
-    variables = fmu_variables(part, n, scenario.options.get("eta0"), scenario.options.get("nu0"))
+    variables = fmu_variables(part, n, scenario.options.get("eta0"), scenario.options.get("nu0"), gains)
     if any(v.start is not None and not math.isfinite(v.start) for v in variables):
         raise ConfigError("eta0 and nu0 must be finite", source=scenario.source, key="eta0")
     ident = model_identifier(scenario.name, part)
@@ -351,7 +370,7 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
             "closed-loop": '"a whole multiple of the control period QV_PERIOD"'}[part]
     defines = {f"QV_VR_{b.upper()}": str(vr) for b, vr in sorted(first.items())}
     defines.update({"QV_UNIT": "QVP_DT" if part == "plant" else "QV_PERIOD", "QV_STEP_RULE": rule,
-                    "QV_HOLD": str(hold)})
+                    "QV_HOLD": str(hold), "QV_NGAINS": str(sum(v.block == "gain" for v in variables))})
     files["qv_fmu_config.h"] = fmi2_config(part, n, guid, variables, defines)
     files["qv_fmu.c"] = fmi2_wrapper()
     xml = _xml(part, scenario, ident, guid, n, variables, step, files)

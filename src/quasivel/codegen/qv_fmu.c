@@ -7,7 +7,9 @@
  * controller's output tau is the law at the current inputs and z_k (direct feedthrough, computed on a
  * copy of the law's state) and its fmi2DoStep calls qv_law_step once (z_{k+1} = z_k + QV_PERIOD
  * (nu_d - nu)), h = QV_PERIOD; the closed loop does, per control period, QV_HOLD RK4 steps with tau
- * held, then the law at the new state and nu_d(t), as the package's simulator does.
+ * held, then the law at the new state and nu_d(t), as the package's simulator does. The law's gains are
+ * parameters (QV_NGAINS of them from QV_VR_GAIN, block after block of QV_FMU_N): those set away from
+ * their start values before fmi2ExitInitializationMode are applied by qv_law_set_gain.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -197,6 +199,32 @@ static fmi2Status qv_law_at(qv_fmu *c, double *law, const double *eta, const dou
     }
     return fmi2OK;
 }
+
+/* the gain parameters that differ from their start values, applied to a law's state */
+static fmi2Status qv_apply_gains(qv_fmu *c, double *law)
+{
+#if QV_NGAINS > 0
+    int j;
+    for (j = 0; j < QV_NGAINS; ++j) {
+        const double v = c->s.r[QV_VR_GAIN + j];
+        if (v != qv_start[QV_VR_GAIN + j] && qv_law_set_gain((qv_law *)law, j / QV_FMU_N, j % QV_FMU_N, v) != 0)
+            return qv_fail(c, "parameter %s = %.17g is refused: a gain must be finite and >= 0 (phi > 0)",
+                           qv_names[QV_VR_GAIN + j], v);
+    }
+#else
+    (void)c;
+    (void)law;
+#endif
+    return fmi2OK;
+}
+
+/* before initialization is done, the law's outputs use the gain parameters as set so far */
+static fmi2Status qv_gains_if_initializing(qv_fmu *c, double *law)
+{
+    if (c->s.mode != QV_INSTANTIATED && c->s.mode != QV_INITIALIZATION)
+        return fmi2OK;
+    return qv_apply_gains(c, law);
+}
 #endif
 
 #if QV_PART == QV_PART_CONTROLLER
@@ -208,6 +236,9 @@ static fmi2Status qv_refresh(qv_fmu *c)
     if (c->s.fresh)
         return fmi2OK;
     memcpy(copy, c->s.law, sizeof copy);
+    st = qv_gains_if_initializing(c, copy);
+    if (st != fmi2OK)
+        return st;
     st = qv_law_at(c, copy, c->s.r + QV_VR_ETA, c->s.r + QV_VR_NU, c->s.r + QV_VR_NU_D, c->s.r + QV_VR_NU_D_DOT);
     c->s.fresh = st == fmi2OK;
     return st;
@@ -239,8 +270,12 @@ static fmi2Status qv_sample(qv_fmu *c, int commit)
     double *law = c->s.law;
     qv_reference(c->s.start_time + (double)c->s.count * QVP_DT, c->s.r + QV_VR_NU_D, c->s.nu_d_dot);
     if (!commit) {
+        fmi2Status st;
         memcpy(copy, c->s.law, sizeof copy);
         law = copy;
+        st = qv_gains_if_initializing(c, copy);
+        if (st != fmi2OK)
+            return st;
     }
     return qv_law_at(c, law, c->s.x, c->s.x + QV_FMU_N, c->s.r + QV_VR_NU_D, c->s.nu_d_dot);
 }
@@ -387,6 +422,9 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 #if QV_HAS_LAW
     qv_law_init((qv_law *)f->s.law);
     f->s.fresh = 0;
+    st = qv_apply_gains(f, f->s.law);
+    if (st != fmi2OK)
+        return st;
 #endif
 #if QV_HAS_PLANT
     memcpy(f->s.x, f->s.r + QV_VR_ETA0, QV_FMU_N * sizeof(double));
