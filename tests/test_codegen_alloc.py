@@ -192,3 +192,27 @@ def test_cli_codegen_bluerov2_current_allocates(tmp_path):
     header = (tmp_path / "qv_law.h").read_text()
     assert "#define QV_K 8" in header and "#define QV_ALLOCATION 1" in header
     assert "int    qv_law_thrust(const qv_law *s, double *f);" in header
+
+
+def test_docs_main_loop_compiles_with_allocation(tmp_path):
+    """docs/codegen.md's main loop, against the header of a scenario with allocation (test_codegen: without)."""
+    import re
+    import subprocess
+    from pathlib import Path
+
+    from test_codegen import _gcc
+
+    page = (Path(__file__).parents[1] / "docs" / "codegen.md").read_text()
+    loop = re.findall(r"```c\n(.*?)```", page, flags=re.S)[1]
+    assert "qv_law_thrust(law, f)" in loop
+    write_c_law(qv.load_scenario("bluerov2_current"), tmp_path)
+    (tmp_path / "main.c").write_text(loop)
+    objs = []
+    for name in ("main.c", "qv_law.c"):
+        obj = tmp_path / (name + ".o")
+        res = subprocess.run([_gcc(), "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-c", "-I", str(tmp_path),
+                              str(tmp_path / name), "-o", str(obj)], capture_output=True, text=True)
+        assert res.returncode == 0, res.stderr
+        objs.append(obj)
+    nm = subprocess.run(["nm", str(objs[0])], capture_output=True, text=True).stdout
+    assert "U qv_law_thrust" in nm and "U send_thrust" in nm  # the allocation branch was compiled in
