@@ -6,18 +6,14 @@ scenario's gain vectors as written in its ``[controller]`` table (:func:`gain_bl
 the packed arrays the step reads, derived from them as the package derives them
 (``kernel_arrays``):
 
-==================  ==========================  ==============================================
-law                 gains (n values each)       what the step reads
-==================  ==========================  ==============================================
-gvc, slotine_li     ``k_D``, ``k_I``, ``Lambda``  ``K_D = Upsilon^-T diag(k_D) Upsilon^-1`` (27),
-                                                ``k_I``, ``Lambda`` (13), (15)
-pid                 ``K_P``, ``K_I``, ``K_D``   ``diag(K_P)``, ``K_I``, ``K_D``
-computed_torque     ``K_P``, ``K_I``            ``g1 = K_P``, ``g2 = K_I``
-smc                 ``Lambda``, ``K``, ``phi``  ``Lambda``, ``g1 = K``, ``g2 = phi``
-==================  ==========================  ==============================================
+* gvc, slotine_li: ``k_D``, ``k_I``, ``Lambda``; the step reads
+  ``K_D = Upsilon^-T diag(k_D) Upsilon^-1`` (27), ``k_I`` and ``Lambda`` of (13), (15);
+* pid: ``K_P``, ``K_I``, ``K_D``; the step reads ``diag(K_P)``, ``K_I``, ``K_D``;
+* computed_torque: ``K_P``, ``K_I`` (``g1``, ``g2``);
+* smc: ``Lambda``, ``K``, ``phi`` (``Lambda``, ``g1``, ``g2``).
 
 ``qv_law_init`` sets the scenario's values; ``qv_law_set_gain(s, block, axis, value)``
-changes one (``block`` in the order of the table, ``axis`` 0..QV_N-1) and re-derives what
+changes one (``block`` in the order of the list, ``axis`` 0..QV_N-1) and re-derives what
 depends on it; it returns -1 and changes nothing for an index out of range, a non-finite or
 negative value, or ``phi <= 0``. The stability conditions quasivel checks when it loads a
 scenario (docs/scenarios.md) are not checked here.
