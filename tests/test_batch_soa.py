@@ -1,0 +1,211 @@
+"""The structure-of-arrays batch kernel (sim/_kernel_soa.py) against the scalar batch kernel and single runs.
+
+Each run of :func:`quasivel.sim._kernel_soa.run_batch_soa` must equal the scalar kernel's run on the
+same packed arrays: the same status, steps and stopping quantity, and the final state and every
+metric within 1e-12 relative to the scale of that quantity over the batch (the SoA kernel computes
+sin/cos with its own polynomials and without reassociation, so it is not bit-identical). The batches
+are perturbed case3 plants (benchmark 2 of ``benchmarks/run.py``), 13 runs (not a multiple of the
+block width), some of them stopped in the middle of a block by tightened stopping rules.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import quasivel as qv
+from quasivel.sim import _kernel, _kernel_soa
+from quasivel.sim._kernel_metrics import AXIS_METRICS, metrics_size
+from quasivel.sim._kernel_soa_blocks import _NA, check_layout
+from quasivel.sim._kernel_soa_math import REDUCE_MAX, W, needs_libm, sincos
+
+RTOL = 1e-12
+
+
+def _perturbed(sc, B, seed=0):
+    rng = np.random.default_rng(seed)
+    return [sc.plant.scaled(mass=f, buoyancy=f, added_mass=rng.uniform(0.7, 1.3),
+                            linear_damping=rng.uniform(0.5, 1.5), quadratic_damping=rng.uniform(0.5, 1.5))
+            for f in rng.uniform(0.8, 1.2, size=B)]
+
+
+def _packed(scenario, plants, **kw):
+    """The arguments simulate_batch hands to the scalar batch entry, and that entry (not run here)."""
+    cap = {}
+    tables = [d for d in (_kernel.BATCH, getattr(_kernel, "BATCH_PLAIN", None)) if d is not None]
+    saved = [dict(d) for d in tables]
+
+    def recorder(k, v):
+        def rec(*args):
+            cap["v"], cap["k"] = v, k
+            cap["args"] = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
+        return rec
+
+    for k, d in enumerate(tables):
+        for v in d:
+            d[v] = recorder(k, v)
+    try:
+        qv.simulate_batch(scenario, plants, **kw)
+    finally:
+        for d, s in zip(tables, saved):
+            d.update(s)
+    return cap["v"], cap["args"], saved[cap["k"]][cap["v"]]
+
+
+def _copy(args):
+    return [a.copy() if isinstance(a, np.ndarray) else a for a in args]
+
+
+def _scalar(entry, args):
+    a = _copy(args)
+    entry(*a)
+    X, MT, status, steps, INFO = a[0], a[13], a[14], a[15], a[18]
+    return X, MT, status, steps, INFO
+
+
+def _soa(v, args):
+    X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO = _copy(args)
+    _kernel_soa.run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ref, MT, status, steps, LIM, INFO, v, flags)
+    return X, MT, status, steps, INFO
+
+
+def _close(a, b, rtol=RTOL):
+    """Largest |a - b| relative to each column's scale over the runs; nan entries must agree."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    ok = np.isfinite(b)
+    d = np.where(ok, np.abs(a - b), 0.0)
+    s = np.max(np.where(ok, np.abs(b), 0.0), axis=0)
+    worst = float(np.max(d.max(axis=0) / np.where(s > 0, s, 1.0)))
+    assert worst <= rtol, worst
+    return worst
+
+
+@pytest.fixture(scope="module")
+def case3():
+    sc = qv.load_scenario("case3")
+    return sc, _perturbed(sc, 13)
+
+
+# ----------------------------------------------------------------------------- building blocks
+def test_sincos_within_two_ulp_of_libm():
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(-4.0, 4.0, 20000), rng.uniform(-REDUCE_MAX, REDUCE_MAX, 20000),
+                        rng.uniform(-1e-6, 1e-6, 2000), [0.0, -0.0, math.pi / 4, 1.0, -2.5]])
+    f = _kernel_soa.nb.njit(lambda x: sincos(x))
+    got = np.array([f(xi) for xi in x])
+    for k, ref in ((0, np.sin(x)), (1, np.cos(x))):
+        ulp = np.abs(got[:, k] - ref) / np.spacing(np.abs(ref))
+        assert ulp.max() <= 2.0, (k, ulp.max(), x[np.argmax(ulp)])
+
+
+def test_needs_libm_outside_the_reduced_range():
+    g = _kernel_soa.nb.njit(lambda x: needs_libm(x))
+    assert not g(REDUCE_MAX) and not g(-1.0)
+    assert g(2 * REDUCE_MAX) and g(math.nan) and g(math.inf)
+
+
+def test_group_layout_matches_the_metrics_layout():
+    assert _NA == len(AXIS_METRICS)
+    for n in (3, 6):
+        check_layout(n)
+        assert metrics_size(n) == _NA * n + 3 + n
+    assert W >= 2 and W % 2 == 0
+
+
+def test_soa_supported_refuses_what_it_does_not_do(case3):
+    sc, plants = case3
+    v, args, _ = _packed(sc, plants[:2], dt=0.01, t_final=0.1)
+    X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags = args[:12]
+    assert _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, flags)
+    assert not _kernel_soa.soa_supported(_kernel.Q6, C, P, LX, ENV, ACT, SENS, flags)
+    kind = _kernel.law_layout.py_func(6)[5]
+    C2 = C.copy()
+    C2[1, kind] = _kernel.PID
+    assert not _kernel_soa.soa_supported(v, C2, P, LX, ENV, ACT, SENS, flags)
+    assert not _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, np.array([0, 1]))
+    bad_env = _kernel.Env(np.zeros((2, 3)), np.zeros((2, 3, 3)))
+    assert not _kernel_soa.soa_supported(v, C, P, LX, bad_env, ACT, SENS, flags)
+
+
+# ----------------------------------------------------------------------------- E6 against the scalar kernel
+def test_e6_equals_the_scalar_batch_with_stops_inside_a_block(case3):
+    sc, plants = case3
+    v, args, entry = _packed(sc, plants, dt=0.01, t_final=12.0)
+    assert v == _kernel.E6
+    LIM = args[17]
+    m, n = 18, 6
+    # run 1: |x| bound 3 m (BOUND at ~1.5 s); run 2: a tau_cmd[2] bound (at a control tick, from the
+    # first step); run 4: a pitch bound of 1e-4 rad on the state (BOUND on eta[4]); run 6: cos_min so
+    # close to 1 that the pitch singularity stops it; run 9: |x| <= 10 m (later); runs 1-6 share a block
+    LIM[1, 0] = 3.0
+    LIM[2, m + 2] = 1e-3
+    LIM[4, 4] = 1e-4
+    LIM[6, m + n] = math.cos(2e-5)
+    LIM[9, 0] = 10.0
+    X, MT, status, steps, INFO = _soa(v, args)
+    Xb, MTb, stb, spb, INFOb = _scalar(entry, args)
+    assert np.array_equal(status, stb) and np.array_equal(steps, spb)
+    assert np.array_equal(INFO[:, 0], INFOb[:, 0])
+    stopped = np.flatnonzero(stb != _kernel.OK)
+    assert set(stopped) >= {1, 2, 4, 6, 9}, stb
+    assert len(set(spb[[1, 4, 6, 9]])) == 4 and spb[9] > spb[1]  # at different steps
+    assert stb[6] == _kernel.SINGULAR and stb[1] == _kernel.BOUND and spb[2] == 0
+    ok = stb == _kernel.OK
+    assert ok.sum() >= 7
+    _close(INFO[:, 1:], INFOb[:, 1:])
+    _close(X, Xb)
+    _close(MT[ok], MTb[ok])
+    _close(MT[~ok], MTb[~ok], 1e-10)  # the partial sums of the stopped runs (stop times of a few seconds)
+
+
+def test_e6_runs_equal_single_runs(case3):
+    sc, plants = case3
+    v, args, _ = _packed(sc, plants, dt=0.01, t_final=20.0)
+    X, MT, status, steps, INFO = _soa(v, args)
+    assert np.all(status == _kernel.OK) and np.all(steps == 2000)
+    one = []
+    for p in plants:
+        r = qv.simulate(p, sc.controller, sc.reference, dt=0.01, t_final=20.0)
+        one.append(np.concatenate([r.eta[-1], r.nu[-1], r.z[-1]]))
+    _close(X, np.array(one))
+
+
+def test_e6_batch_of_one_and_zero_steps(case3):
+    sc, plants = case3
+    v, args, entry = _packed(sc, plants[:1], dt=0.01, t_final=0.01)
+    for got, want in zip(_soa(v, args), _scalar(entry, args)):
+        _close(np.atleast_2d(got), np.atleast_2d(want))
+
+
+# ----------------------------------------------------------------------------- 3 DOF
+def test_h3_equals_the_scalar_batch():
+    sc = qv.load_scenario("hovercraft")
+    rng = np.random.default_rng(5)
+    plants = [sc.plant.scaled(mass=f, linear_damping=rng.uniform(0.7, 1.3)) for f in rng.uniform(0.8, 1.2, 11)]
+    v, args, entry = _packed(None, plants, controllers=[sc.controller] * 11, reference=sc.reference, dt=0.01,
+                             t_final=15.0)
+    assert v == _kernel.H3
+    args[17][3, 1] = 0.02  # run 3 stops on |y|
+    X, MT, status, steps, INFO = _soa(v, args)
+    Xb, MTb, stb, spb, INFOb = _scalar(entry, args)
+    assert np.array_equal(status, stb) and np.array_equal(steps, spb) and stb[3] == _kernel.BOUND
+    ok = stb == _kernel.OK
+    _close(X, Xb)
+    _close(MT[ok], MTb[ok])
+
+
+def test_v3_equals_the_scalar_batch():
+    sc = qv.load_scenario("case3_vertical")
+    rng = np.random.default_rng(6)
+    plants = [sc.plant.scaled(mass=f, buoyancy=f, linear_damping=rng.uniform(0.7, 1.3))
+              for f in rng.uniform(0.9, 1.1, 9)]
+    v, args, entry = _packed(sc, plants, dt=0.01, t_final=10.0)
+    assert v == _kernel.V3
+    X, MT, status, steps, INFO = _soa(v, args)
+    Xb, MTb, stb, spb, INFOb = _scalar(entry, args)
+    assert np.array_equal(status, stb) and np.array_equal(steps, spb)
+    _close(X, Xb)
+    _close(MT[stb == 0], MTb[stb == 0])
