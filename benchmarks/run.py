@@ -326,6 +326,17 @@ def bench_features(quick):
         old.append(time.perf_counter() - t0)
     same = bool(np.array_equal(np.column_stack([r.eta, r.nu, r.z]), lg[:, :18]))
     t_new, t_old = float(np.percentile(new, 10)), float(np.percentile(old, 10))
+    # the entry that carries the features, with all of them off at run time (what runs without the plain entry)
+    from quasivel.sim import simulate as simulate_mod
+
+    kernel_for = simulate_mod.kernel_for
+    simulate_mod.kernel_for = lambda n, plane=None, attitude="euler", features=True: kernel_for(n, plane, attitude)
+    try:
+        sc.simulate(dt=dt, t_final=0.01)
+        t_full = float(np.percentile([median_time(lambda: sc.simulate(dt=dt, t_final=T), 1)
+                                      for _ in range(3 if quick else 7)], 10))
+    finally:
+        simulate_mod.kernel_for = kernel_for
     bl = qv.load_scenario("bluerov2_current")
     bl.simulate(t_final=0.2)
     Tb = float(bl.options.get("t_final", 60.0))
@@ -335,9 +346,12 @@ def bench_features(quick):
            [f"features off    : {t_new * 1e3:8.1f} ms per run (10th percentile of {reps} alternated runs)",
             f"0.2 kernel      : {t_old * 1e3:8.1f} ms per run (baseline: benchmarks/legacy_kernel.py)",
             f"ratio           : {t_old / t_new:8.3f} (1 = as fast; target >= 0.91)   bit-identical: {same}",
+            f"features entry  : {t_full * 1e3:8.1f} ms per run with every feature off at run time, not compiled out "
+            f"(ratio {t_old / t_full:.3f})",
             f"bluerov2_current: {t_on * 1e3:8.1f} ms per {Tb:g} s run at dt = {dtb:g} s (current, 8-thruster "
             f"allocation and lag, sensors, discrete controller): {Tb / dtb / t_on:,.0f} RK4 steps/s"],
-           ms_off=t_new * 1e3, baseline_ms=t_old * 1e3, ratio=t_old / t_new, identical=same, ms_bluerov2=t_on * 1e3)
+           ms_off=t_new * 1e3, baseline_ms=t_old * 1e3, ratio=t_old / t_new, ms_features_entry=t_full * 1e3,
+           identical=same, ms_bluerov2=t_on * 1e3)
 
 
 BENCHES = {1: bench_single, 2: bench_batch, 3: bench_latency, 4: bench_startup, 5: bench_long, 6: bench_accuracy,

@@ -182,3 +182,18 @@ def test_a_vehicle_symmetric_about_the_plane_moves_in_it_as_its_restriction(plan
                                    rtol=1e-11, atol=1e-11)
         np.testing.assert_allclose(v3.acceleration(eta3, nu3, tau3, c3, cd3),
                                    v6.acceleration(eta6, nu6, tau6, c6, cd6)[idx], rtol=1e-11, atol=1e-11)
+
+
+def test_vertical_plane_names_in_stop_messages_and_iosystems():
+    """A vertical-plane run names its components u, w, q (x, z, theta; X, Z, M), not the horizontal plane's."""
+    from quasivel.interop.control import plant_iosystem, signal_names
+    from quasivel.sim.limits import quantity_name
+
+    assert quantity_name(3, 4, "vertical") == "nu[1] (w)"
+    assert quantity_name(3, 4) == "nu[1] (v)"
+    assert quantity_name(3, 2, "vertical") == "eta[2] (theta)"
+    assert quantity_name(3, 11, "vertical") == "tau_cmd[2] (M)"
+    names = signal_names(3, "vertical")
+    assert names["eta"] == ["x", "z", "theta"] and names["tau"] == ["X", "Z", "M"]
+    sys_ = plant_iosystem(vehicle_from_dict(_vertical_file(), source="rov_vertical.toml"))
+    assert [sys_.input_labels[i] for i in range(3)] == ["X", "Z", "M"]

@@ -194,6 +194,41 @@ def test_features_off_keywords_are_bit_identical():
         assert r.thrust is None and r.thrust_cmd is None and r.quaternion is None
 
 
+@pytest.mark.parametrize("case", FINGERPRINT_CASES)
+def test_plain_entry_equals_the_entry_with_features(case, monkeypatch):
+    """With every feature off, simulate runs the entry with the features compiled out; the entry that carries
+    them (switched off at run time) gives the same run to the bit, for every controller, and so does the batch."""
+    from quasivel.sim import _kernel, simulate as simulate_mod
+
+    used = []
+    real = simulate_mod.kernel_for
+
+    def spy(*args):
+        used.append(real(*args))
+        return used[-1]
+
+    monkeypatch.setattr(simulate_mod, "kernel_for", spy)
+    for name in qv.CONTROLLERS:
+        try:
+            plain = fingerprint(features_off_run(case, name))
+        except qv.SimulationError:
+            continue
+        assert used[-1] in _kernel.RUN_PLAIN.values()
+        monkeypatch.setattr(simulate_mod, "kernel_for", lambda n, plane=None, att="euler", feat=True:
+                            real(n, plane, att))  # the entry with features, whatever the run needs
+        full = fingerprint(features_off_run(case, name))
+        monkeypatch.setattr(simulate_mod, "kernel_for", spy)
+        assert full == plain, f"{case}/{name}: the plain entry differs from the entry with features"
+    sc = qv.load_scenario(FEATURES_OFF / f"{case}.toml")
+    plants = [sc.plant.scaled(added_mass=f, linear_damping=2.0 - f) for f in (0.9, 1.0, 1.1)]
+    batch = qv.simulate_batch(sc, plants, t_final=2.0, dt=0.01)
+    monkeypatch.setattr(_kernel, "BATCH_PLAIN", _kernel.BATCH)
+    full = qv.simulate_batch(sc, plants, t_final=2.0, dt=0.01)
+    np.testing.assert_array_equal(batch.final_state, full.final_state)
+    for key in batch.metrics:
+        np.testing.assert_array_equal(batch.metrics[key], full.metrics[key], err_msg=key)
+
+
 def test_numpy_loop_features_off_matches_the_kernel():
     """simulate_numpy with every feature off agrees with the compiled kernel (6 DOF and 3 DOF)."""
     sc = qv.load_scenario(FEATURES_OFF / "case1.toml")

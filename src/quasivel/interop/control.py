@@ -29,8 +29,8 @@ import numpy as np
 
 from ..errors import ArgumentError, ConfigError
 from ..model.kinematics import J
-from ..sim.result import _ETA_LABELS, _TAU_LABELS
-from ..model.vehicle import DOF_LABELS, Vehicle
+from ..sim.result import signal_labels
+from ..model.vehicle import Vehicle
 
 __all__ = ["to_iosystem", "plant_iosystem", "controller_iosystem", "closed_loop_iosystem", "signal_names"]
 
@@ -44,22 +44,25 @@ def _control():
     return control
 
 
-def signal_names(n: int) -> dict[str, list[str]]:
+def signal_names(n: int, plane: str | None = None) -> dict[str, list[str]]:
     """The signal names of the systems of this module for n degrees of freedom (see the module table).
 
     Parameters
     ----------
     n : {6, 3}
         Degrees of freedom.
+    plane : str, optional
+        ``"vertical"`` for a 3-DOF vertical-plane vehicle (``x, z, theta``; ``u, w, q``; ``X, Z, M``).
 
     Returns
     -------
     dict
         ``eta``, ``nu``, ``tau``, ``z``, ``nu_d``, ``nu_d_dot`` to lists of n names.
     """
-    nu = list(DOF_LABELS[n])
+    labels = signal_labels(n, plane)
+    nu = list(labels["nu"])
     return {
-        "eta": list(_ETA_LABELS[n]), "nu": nu, "tau": list(_TAU_LABELS[n]), "z": [f"z_{k}" for k in nu],
+        "eta": list(labels["eta"]), "nu": nu, "tau": list(labels["tau"]), "z": [f"z_{k}" for k in nu],
         "nu_d": [f"{k}_d" for k in nu], "nu_d_dot": [f"{k}_d_dot" for k in nu],
     }
 
@@ -78,7 +81,7 @@ def plant_iosystem(vehicle: Vehicle, name: str | None = None):
     """
     control = _control()
     n = vehicle.dof
-    s = signal_names(n)
+    s = signal_names(n, getattr(vehicle, "plane", None))
 
     def updfcn(t, x, u, params):
         eta, nu = x[:n], x[n:]
@@ -111,7 +114,7 @@ def controller_iosystem(controller, name: str = "controller"):
     control = _control()
     _check_law(controller)
     n = controller.model.dof
-    s = signal_names(n)
+    s = signal_names(n, getattr(controller.model, "plane", None))
 
     def updfcn(t, z, u, params):
         return u[2 * n : 3 * n] - u[n : 2 * n]  # z_dot = nu_d - nu (14)
@@ -142,7 +145,7 @@ def closed_loop_iosystem(scenario, name: str | None = None):
     plant, law = scenario.plant, scenario.controller
     _check_law(law)
     n = plant.dof
-    s = signal_names(n)
+    s = signal_names(n, getattr(plant, "plane", None))
 
     def signal(x, u):
         eta, nu, z = x[:n], x[n : 2 * n], x[2 * n :]

@@ -56,6 +56,9 @@ from ._kernel_plant import (E6, H3, Q6, V3, Plant, add_damping_times, body_curre
 OK, NONFINITE, SINGULAR, BOUND = 0, 1, 2, 3
 
 _FLAGS = FLAGS
+
+#: The run's clock: start time and step (s), number of RK4 steps, control hold (steps), log period (steps).
+Clock = namedtuple("Clock", "t0 dt n_steps hold log_every")
 #: entry points, compiled once and cached on disk across processes
 jit = nb.njit(cache=True, **_FLAGS)
 
@@ -187,8 +190,8 @@ def out_of_bounds(v, lim, lo, info, q0, count):
 
 
 @inline
-def advance(x, x0, i0, i1, n_steps, t0, dt, hold, log_every, p, c, lx, env, act, sens, flags, T, CT, lp, wk,
-            log, log_t, k, mt, use_metrics, lim, info, v, n, ne):
+def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, log, log_t, k, mt, use_metrics,
+            lim, info, feat, v, n, ne):
     """Advance one run over steps [i0, i1) with the reference (and current) tables of this block.
 
     Per step: the sensors record the state; at a control tick (every ``hold`` steps) the
@@ -199,16 +202,26 @@ def advance(x, x0, i0, i1, n_steps, t0, dt, hold, log_every, p, c, lx, env, act,
     are also taken after the last step when ``i1 == n_steps``. The run stops by the rule
     ``lim`` (module docstring). Returns ``(status, step, k)``: ``step`` is the number of steps
     done when the run stopped; ``info`` names the component that stopped it.
+
+    ``clk`` is :data:`Clock`. ``feat`` (a compile-time constant 0 or 1, like ``v``; an int, not a
+    bool, because numba's parfor lowering confuses a literal True with the constant 1) says whether the
+    real-vehicle features (current, thrusters, sensors, discrete integrator, feed-forward) may be
+    on: with ``feat`` False their branches are folded away and the loop is the paper's closed
+    loop alone, as fast as the kernel before them (``benchmarks/run.py --only 9``); with ``feat``
+    True each is on where its structure is non-empty (or its flag set).
     """
+    t0, dt, n_steps, hold, log_every = clk
     m = ne + 2 * n
     h2 = 0.5 * dt
     t_end = t0 + n_steps * dt
     cos_min = lim[m + n]
-    current = env.times.shape[0] > 0
-    thrusters = act.T.shape[1] > 0
-    sensors = sens.noise.shape[0] > 0
-    discrete = flags[0] != 0
-    ff = flags[1] != 0
+    current = thrusters = sensors = discrete = ff = False
+    if feat:
+        current = env.times.shape[0] > 0
+        thrusters = act.T.shape[1] > 0
+        sensors = sens.noise.shape[0] > 0
+        discrete = flags[0] != 0
+        ff = flags[1] != 0
     kf = act.T.shape[1]
     K, xs, y = wk.K, wk.xs, wk.y
     tau_cmd, tau, cs = lp.tau_cmd, lp.tau, lp.cs
@@ -312,7 +325,7 @@ def advance(x, x0, i0, i1, n_steps, t0, dt, hold, log_every, p, c, lx, env, act,
 
 @inline
 def _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt, use_metrics,
-           lim, info, v, n, ne):
+           lim, info, feat, v, n, ne):
     wk = new_work(n, ne)
     kf = act.T.shape[1]
     cs = np.zeros(2 * n + 1)
@@ -324,13 +337,15 @@ def _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags,
     T = np.empty((2 * BLOCK + 1, 2 * n))
     CT = np.zeros((2 * BLOCK + 1, 6))
     k = 0
+    clk = Clock(t0, dt, n_steps, hold, log_every)
     status, step = OK, n_steps
     for i0 in range(0, n_steps + 1, BLOCK):
         i1 = min(i0 + BLOCK, n_steps)
         fill_table(t0, dt, i0, i1, ref, T, n)
-        fill_current(t0, dt, i0, i1, env, CT)
-        status, step, k = advance(x, x0, i0, i1, n_steps, t0, dt, hold, log_every, p, c, lx, env, act, sens, flags,
-                                  T, CT, lp, wk, log, log_t, k, mt, use_metrics, lim, info, v, n, ne)
+        if feat:
+            fill_current(t0, dt, i0, i1, env, CT)
+        status, step, k = advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, log, log_t, k,
+                                  mt, use_metrics, lim, info, feat, v, n, ne)
         if status != OK or i1 == n_steps:
             break
     if use_metrics and status == OK:
@@ -350,47 +365,79 @@ _RUN_DOC = """Integrate a closed loop of variant {v} from ``x`` (updated in plac
     ``(status, steps_done, rows_written)``; on failure ``x`` is the offending state.
     """
 
-
-@jit
-def runE6(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt, use_metrics,
-          lim, info):
-    return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
-                  use_metrics, lim, info, E6, 6, 6)
+_PLAIN_DOC = """
+    This entry has the real-vehicle features compiled out (:func:`advance`'s ``feat`` False):
+    ``env``, ``act`` and ``sens`` are ignored and must be empty, ``flags`` zero.
+    """
 
 
 @jit
-def runQ6(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt, use_metrics,
-          lim, info):
+def runE6(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+          use_metrics, lim, info):
     return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
-                  use_metrics, lim, info, Q6, 6, 7)
-
+                  use_metrics, lim, info, 1, E6, 6, 6)
 
 @jit
-def runH3(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt, use_metrics,
-          lim, info):
+def runE6_plain(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+                use_metrics, lim, info):
     return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
-                  use_metrics, lim, info, H3, 3, 3)
-
+                  use_metrics, lim, info, 0, E6, 6, 6)
 
 @jit
-def runV3(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt, use_metrics,
-          lim, info):
+def runQ6(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+          use_metrics, lim, info):
     return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
-                  use_metrics, lim, info, V3, 3, 3)
+                  use_metrics, lim, info, 1, Q6, 6, 7)
+
+@jit
+def runQ6_plain(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+                use_metrics, lim, info):
+    return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+                  use_metrics, lim, info, 0, Q6, 6, 7)
+
+@jit
+def runH3(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+          use_metrics, lim, info):
+    return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+                  use_metrics, lim, info, 1, H3, 3, 3)
+
+@jit
+def runH3_plain(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+                use_metrics, lim, info):
+    return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+                  use_metrics, lim, info, 0, H3, 3, 3)
+
+@jit
+def runV3(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+          use_metrics, lim, info):
+    return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+                  use_metrics, lim, info, 1, V3, 3, 3)
+
+@jit
+def runV3_plain(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+                use_metrics, lim, info):
+    return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
+                  use_metrics, lim, info, 0, V3, 3, 3)
 
 
-for _v, _f in ((E6, runE6), (Q6, runQ6), (H3, runH3), (V3, runV3)):
-    _f.__doc__ = _RUN_DOC.format(v=("E6: 6 DOF, Euler angles", "Q6: 6 DOF, quaternion", "H3: 3-DOF horizontal",
-                                    "V3: 3-DOF vertical")[(E6, Q6, H3, V3).index(_v)])
+_VARIANT_DOC = {E6: "E6: 6 DOF, Euler angles", Q6: "Q6: 6 DOF, quaternion", H3: "H3: 3-DOF horizontal",
+                V3: "V3: 3-DOF vertical"}
+for _v, _f, _g in ((E6, runE6, runE6_plain), (Q6, runQ6, runQ6_plain), (H3, runH3, runH3_plain),
+                   (V3, runV3, runV3_plain)):
+    _f.__doc__ = _RUN_DOC.format(v=_VARIANT_DOC[_v])
+    _g.__doc__ = _RUN_DOC.format(v=_VARIANT_DOC[_v]) + _PLAIN_DOC
 
-#: The single-run entry point of each variant.
+#: The single-run entry point of each variant, with every real-vehicle feature available.
 RUN = {E6: runE6, Q6: runQ6, H3: runH3, V3: runV3}
+#: The single-run entry point of each variant with the real-vehicle features compiled out
+#: (``env``, ``act``, ``sens`` must be empty and ``flags`` zero): the paper's closed loop.
+RUN_PLAIN = {E6: runE6_plain, Q6: runQ6_plain, H3: runH3_plain, V3: runV3_plain}
 
 
 # ----------------------------------------------------------------------------- batches
 @inline
 def _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
-             v, n, ne):
+             feat, v, n, ne):
     B = X.shape[0]
     n_chunks = (B + chunk - 1) // chunk
     kf = ACT.T.shape[2]
@@ -412,6 +459,7 @@ def _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT,
         T = np.empty((2 * BLOCK + 1, 2 * n))
         CT = np.zeros((2 * BLOCK + 1, 6))
         log_t, log = np.empty(0), np.empty((0, 0))
+        clk = Clock(t0, dt, n_steps, hold, 0)
         for i0 in range(0, n_steps + 1, BLOCK):
             i1 = min(i0 + BLOCK, n_steps)
             fill_table(t0, dt, i0, i1, ref, T, n)
@@ -427,9 +475,10 @@ def _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT,
                 D = SENS.delay[b] if SENS.delay.shape[0] > 0 else 0
                 sens = Sens(SENS.noise[b], D)
                 lp = Loop(TC[r], TA[r], LB[r], CS[r], F[r], FC[r], TP[r], RING[r, : D + 1])
-                fill_current(t0, dt, i0, i1, env, CT)
-                st, step, _ = advance(X[b], X0[r], i0, i1, n_steps, t0, dt, hold, 0, p, C[b], lx, env, act, sens,
-                                      flags, T, CT, lp, wk, log, log_t, 0, MT[b], True, LIM[b], INFO[b], v, n, ne)
+                if feat:
+                    fill_current(t0, dt, i0, i1, env, CT)
+                st, step, _ = advance(X[b], X0[r], i0, i1, clk, p, C[b], lx, env, act, sens, flags, T, CT, lp, wk,
+                                      log, log_t, 0, MT[b], True, LIM[b], INFO[b], feat, v, n, ne)
                 status[b] = st
                 steps[b] = step
                 if st == OK and i1 == n_steps:
@@ -440,46 +489,74 @@ def _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT,
 
 _pjit = nb.njit(cache=True, parallel=True, **_FLAGS)
 
-_BATCH_ARGS = "X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO"
 
 
 @_pjit
-def batchE6(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO):
-    """Run B independent closed loops (rows of X, of every array of P, LX, ENV, ACT, SENS, and of C, MT, LIM,
-    INFO) in parallel chunks.
+def batchE6(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
+            INFO):
+    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
+             1, E6, 6, 6)
+
+@_pjit
+def batchE6_plain(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
+                  INFO):
+    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
+             0, E6, 6, 6)
+
+@_pjit
+def batchQ6(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
+            INFO):
+    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
+             1, Q6, 6, 7)
+
+@_pjit
+def batchQ6_plain(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
+                  INFO):
+    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
+             0, Q6, 6, 7)
+
+@_pjit
+def batchH3(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
+            INFO):
+    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
+             1, H3, 3, 3)
+
+@_pjit
+def batchH3_plain(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
+                  INFO):
+    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
+             0, H3, 3, 3)
+
+@_pjit
+def batchV3(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
+            INFO):
+    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
+             1, V3, 3, 3)
+
+@_pjit
+def batchV3_plain(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
+                  INFO):
+    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
+             0, V3, 3, 3)
+
+
+_BATCH_DOC = """Run B independent closed loops of variant {v} (rows of X, of every array of P, LX, ENV, ACT, SENS,
+    and of C, MT, LIM, INFO) in parallel chunks.
 
     Each run is the same computation as the single-run entry of its variant with metrics on and
     no log; the runs of a chunk advance block by block and share the reference table. Not safe
     to call from two threads at once under numba's workqueue threading layer:
     :func:`quasivel.sim.batch.simulate_batch` serialises its calls.
     """
-    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
-             E6, 6, 6)
+for _v, _f, _g in ((E6, batchE6, batchE6_plain), (Q6, batchQ6, batchQ6_plain), (H3, batchH3, batchH3_plain),
+                   (V3, batchV3, batchV3_plain)):
+    _f.__doc__ = _BATCH_DOC.format(v=_VARIANT_DOC[_v])
+    _g.__doc__ = _BATCH_DOC.format(v=_VARIANT_DOC[_v]) + _PLAIN_DOC
 
-
-@_pjit
-def batchQ6(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO):
-    """:func:`batchE6` with quaternion attitude."""
-    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
-             Q6, 6, 7)
-
-
-@_pjit
-def batchH3(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO):
-    """:func:`batchE6` for 3-DOF horizontal vehicles."""
-    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
-             H3, 3, 3)
-
-
-@_pjit
-def batchV3(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO):
-    """:func:`batchE6` for 3-DOF vertical-plane vehicles."""
-    _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
-             V3, 3, 3)
-
-
-#: The batch entry point of each variant.
+#: The batch entry point of each variant, with every real-vehicle feature available.
 BATCH = {E6: batchE6, Q6: batchQ6, H3: batchH3, V3: batchV3}
+#: The batch entry point of each variant with the real-vehicle features compiled out.
+BATCH_PLAIN = {E6: batchE6_plain, Q6: batchQ6_plain, H3: batchH3_plain, V3: batchV3_plain}
 
 
 # the single evaluations and the real-time law (sim/_kernel_single.py) are part of this module's interface

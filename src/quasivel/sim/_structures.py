@@ -20,17 +20,19 @@ INTEGRATORS = ("continuous", "discrete")
 METHODS = {"qp": 0, "pinv": 1}
 
 
-def law_extras(controller) -> "_kernel.LawX":
+def law_extras(controller, c=None) -> "_kernel.LawX":
     """The controller model's added mass and extra damping terms (zeros for a model-free PID).
 
     Parameters
     ----------
     controller : LawController
         The controller.
+    c : numpy.ndarray, optional
+        Its packed law (``controller.kernel_arrays()``), where the caller has it already.
     """
     model = controller.model
     n = model.dof
-    c = controller.kernel_arrays()
+    c = controller.kernel_arrays() if c is None else c
     if int(c[getattr(_kernel.law_layout, "py_func", _kernel.law_layout)(n)[5]]) == _kernel.PID:
         return _kernel.LawX(np.zeros(n * n), np.zeros((0, 5)))
     terms = np.asarray(getattr(model, "damping_terms", np.zeros((0, 5))), dtype=float).reshape(-1, 5)
@@ -109,6 +111,23 @@ def sens_structure(sensors, n_ticks: int, n: int, dt: float) -> "_kernel.Sens":
 
     return _kernel.Sens(np.ascontiguousarray(noise_table(sensors, n_ticks, n), dtype=float),
                         int(delay_steps(sensors, dt)))
+
+
+def features_on(env, act, sens, flags) -> bool:
+    """Whether the kernel's real-vehicle features are needed (else its entries with them compiled out run).
+
+    True where the kernel would switch one on: a current table, thrusters, sensor noise rows,
+    the discrete integrator or the current feed-forward. Works on single-run and batch
+    structures alike (the feature's axis is the last).
+
+    Parameters
+    ----------
+    env, act, sens : Env, Act, Sens
+        The kernel's structures (:func:`env_structure`, :func:`act_structure`, :func:`sens_structure`).
+    flags : numpy.ndarray
+        :func:`loop_flags`.
+    """
+    return bool(env.times.shape[-1] > 0 or act.T.shape[-1] > 0 or sens.noise.shape[-2] > 0 or np.any(flags != 0))
 
 
 def loop_flags(integrator: str, current_feedforward: bool, sensors, environment) -> np.ndarray:

@@ -203,7 +203,8 @@ def simulate_batch(
     X = np.tile(x0, (B, 1))
     P = _stack(_kernel.Plant, [plant_arrays(p) for p in plants], "plants (their damping terms)")
     C = np.stack([c.kernel_arrays() for c in controllers])
-    LX = _stack(_kernel.LawX, [_structures.law_extras(c) for c in controllers], "controllers (their models)")
+    LX = _stack(_kernel.LawX, [_structures.law_extras(c, packed) for c, packed in zip(controllers, C)],
+                "controllers (their models)")
     envs = environments if environments is not None else [opts.get("environment")] * B
     sens = sensors if sensors is not None else [opts.get("sensors")] * B
     for key, seq in (("environments", envs), ("sensors", sens)):
@@ -224,12 +225,13 @@ def simulate_batch(
     status = np.zeros(B, dtype=np.int64)
     steps = np.zeros(B, dtype=np.int64)
     with _KERNEL_LOCK:
-        _kernel.BATCH[v](X, 0.0, dt_, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, reference.kernel_arrays(), MT,
+        entry = _kernel.BATCH if _structures.features_on(ENV, ACT, SENS, flags) else _kernel.BATCH_PLAIN
+        entry[v](X, 0.0, dt_, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, reference.kernel_arrays(), MT,
                          status, steps, max(1, int(chunk)), LIM, INFO)
     if v == _kernel.Q6:  # final states and quantities in the Euler layout
         X = np.column_stack([X[:, :3], _structures.euler_from_quat(X[:, 3:7]), X[:, 7:]])
-        INFO[:, 0] = [(_structures.quaternion_quantity(int(q))[0] if _structures.quaternion_quantity(int(q))[0]
-                       is not None else 3) for q in INFO[:, 0]]
+        euler_index = (_structures.quaternion_quantity(int(q))[0] for q in INFO[:, 0])
+        INFO[:, 0] = [3 if q is None else q for q in euler_index]  # a quaternion entry: named by phi's index
     stopped = status != _kernel.OK
     MT[stopped] = np.nan
     return BatchResult(
@@ -238,7 +240,7 @@ def simulate_batch(
         final_state=X,
         metrics=_unpack_metrics(MT, n),
         stopped_at=steps * float(opts["dt"]),
-        quantity=np.array([quantity_name(n, int(q)) if s else "" for q, s in zip(INFO[:, 0], stopped)]),
+        quantity=np.array([quantity_name(n, int(q), plane) if s else "" for q, s in zip(INFO[:, 0], stopped)]),
         metadata={"n_runs": B, "dt": opts["dt"], "t_final": opts["t_final"], "control_period": hold * opts["dt"],
                   "scenario": getattr(scenario, "name", None)},
     )

@@ -23,8 +23,8 @@ from ..control.base import LawController
 from ..errors import ConfigError
 from ..model.kinematics import PITCH_SINGULARITY_MARGIN
 from .references import VelocityReference
-from .result import _ETA_LABELS, _TAU_LABELS
-from ..model.vehicle import DOF_LABELS, Vehicle
+from .result import signal_labels
+from ..model.vehicle import Vehicle
 
 __all__ = ["DivergenceBounds", "DIVERGENCE_FACTOR", "MAX_STEPS", "MAX_LOG_BYTES", "MAX_LOG_BYTES_ENV",
            "log_byte_limit", "log_bytes", "quantity_name"]
@@ -216,7 +216,7 @@ def _reference_bounds(reference: VelocityReference) -> tuple[np.ndarray, np.ndar
     return v_ref, a_ref
 
 
-def quantity_name(n: int, q: int) -> str:
+def quantity_name(n: int, q: int, plane: str | None = None) -> str:
     """Name of a state component or commanded force, e.g. ``"nu[2] (w)"`` or ``"tau_cmd[0] (X)"``.
 
     Parameters
@@ -226,15 +226,18 @@ def quantity_name(n: int, q: int) -> str:
     q : int
         Index into ``[eta, nu, z]`` (0 to 3n - 1), or ``3n + i`` for ``tau_cmd[i]``: the
         numbering of the kernel's ``info`` (:mod:`quasivel.sim._kernel`).
+    plane : str, optional
+        ``"vertical"`` for a 3-DOF vertical-plane vehicle (``nu[1] (w)``, not ``(v)``).
     """
+    labels = signal_labels(n, plane)
     block, i = divmod(int(q), n)
     if block == 0:
-        return f"eta[{i}] ({_ETA_LABELS[n][i]})"
+        return f"eta[{i}] ({labels['eta'][i]})"
     if block == 1:
-        return f"nu[{i}] ({DOF_LABELS[n][i]})"
+        return f"nu[{i}] ({labels['nu'][i]})"
     if block == 2:
-        return f"z[{i}] (integral of {DOF_LABELS[n][i]} error)"
-    return f"tau_cmd[{i}] ({_TAU_LABELS[n][i]})"
+        return f"z[{i}] (integral of {labels['nu'][i]} error)"
+    return f"tau_cmd[{i}] ({labels['tau'][i]})"
 
 
 def _unit(n: int, q: int) -> str:
@@ -244,7 +247,7 @@ def _unit(n: int, q: int) -> str:
 
 
 def _stop_message(status: int, n: int, info, time: float, bounds: DivergenceBounds | None = None,
-                 last: float | None = None) -> str:
+                 last: float | None = None, plane: str | None = None) -> str:
     """The one-line reason a run stopped.
 
     Parameters
@@ -261,9 +264,11 @@ def _stop_message(status: int, n: int, info, time: float, bounds: DivergenceBoun
         The run's bounds, quoted for a run beyond them.
     last : float, optional
         Time of the last logged sample (s).
+    plane : str, optional
+        The 3-DOF vehicle's plane (names its components).
     """
     q, value = int(info[0]), float(info[1])
-    name, unit = quantity_name(n, q), _unit(n, q)
+    name, unit = quantity_name(n, q, plane), _unit(n, q)
     at = f"at t = {time:.6g} s: "
     logged = f"last logged sample t = {last:.6g} s" if last is not None else ""
     if status == _kernel.SINGULAR:

@@ -24,6 +24,21 @@ _TAU_LABELS = {6: ("X", "Y", "Z", "K", "M", "N"), 3: ("X", "Y", "N")}
 #: Names in the vertical plane (``metadata["plane"] == "vertical"``): surge, heave, pitch.
 _VERTICAL_LABELS = {"eta": ("x", "z", "theta"), "nu": ("u", "w", "q"), "tau": ("X", "Z", "M")}
 
+
+def signal_labels(n: int, plane: str | None = None) -> dict[str, tuple[str, ...]]:
+    """Names of the components of ``eta``, ``nu`` and ``tau`` for n DOF (``x, z, theta`` ... in the vertical plane).
+
+    Parameters
+    ----------
+    n : {6, 3}
+        Degrees of freedom.
+    plane : str, optional
+        ``"vertical"`` for a 3-DOF vertical-plane vehicle (else the horizontal plane's names).
+    """
+    if n == 3 and plane == "vertical":
+        return dict(_VERTICAL_LABELS)
+    return {"eta": _ETA_LABELS[n], "nu": DOF_LABELS[n], "tau": _TAU_LABELS[n]}
+
 #: The per-sample arrays every Result has, in file order.
 ARRAYS = ("t", "eta", "nu", "nu_d", "tau", "tau_cmd", "z", "lyapunov")
 #: The per-sample arrays that may be None (thruster allocation, quaternion attitude).

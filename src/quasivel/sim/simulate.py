@@ -87,7 +87,7 @@ def plant_arrays(plant: Vehicle) -> tuple:
     return _kernel.plant_structure(plant)
 
 
-def kernel_for(n: int, plane: str | None = None, attitude: str = "euler"):
+def kernel_for(n: int, plane: str | None = None, attitude: str = "euler", features: bool = True):
     """The compiled closed-loop entry point for a form of the model (compiled on first use).
 
     Parameters
@@ -98,8 +98,15 @@ def kernel_for(n: int, plane: str | None = None, attitude: str = "euler"):
         ``"vertical"`` for a 3-DOF vertical-plane vehicle.
     attitude : str
         ``"euler"`` or ``"quaternion"``.
+    features : bool
+        Whether any real-vehicle feature (current, thrusters, sensors, discrete integrator,
+        current feed-forward) is on. Without them the entry with those features compiled out
+        (:data:`quasivel.sim._kernel.RUN_PLAIN`) runs: the same operations, bit-identical results,
+        about twice as fast (``benchmarks/run.py --only 9``).
     """
-    return _kernel.RUN[_kernel.variant(n, plane, attitude)]
+    v = _kernel.variant(n, plane, attitude)
+    return _kernel.RUN[v] if features else _kernel.RUN_PLAIN[v]
+
 
 
 def _check_compatible(plant: Vehicle, controller: LawController, reference: VelocityReference):
@@ -210,9 +217,10 @@ def simulate_closed_loop(
     K = _kernel.n_log_samples(n_steps, log_every)
     log_t = np.empty(K)
     log = np.empty((K, _kernel.log_width(n, ne, kf)))  # rows [x, nu_d, tau_cmd, tau, L, f, f_cmd]
-    status, steps, k = kernel_for(n, plane, attitude)(
-        x, 0.0, float(dt), n_steps, hold, log_every, plant_arrays(plant), controller.kernel_arrays(),
-        _structures.law_extras(controller), env, act, sens, flags, reference.kernel_arrays(), log_t, log,
+    c_law = controller.kernel_arrays()
+    status, steps, k = kernel_for(n, plane, attitude, _structures.features_on(env, act, sens, flags))(
+        x, 0.0, float(dt), n_steps, hold, log_every, plant_arrays(plant), c_law,
+        _structures.law_extras(controller, c_law), env, act, sens, flags, reference.kernel_arrays(), log_t, log,
         np.zeros(0), False, lim, info,
     )
     meta = {
@@ -254,8 +262,8 @@ def simulate_closed_loop(
             raise SimulationError(f"simulation diverged at t = {t_fail:g} s: {q_name} = {info[1]:.3g}", time=t_fail,
                                   quantity=q_name, partial=result)
         info = np.array([q_euler, info[1]])
-    raise SimulationError(_stop_message(status, n, info, t_fail, bounds, log_t[k - 1] if k else None),
-                          time=t_fail, quantity=quantity_name(n, int(info[0])), partial=result)
+    raise SimulationError(_stop_message(status, n, info, t_fail, bounds, log_t[k - 1] if k else None, plane),
+                          time=t_fail, quantity=quantity_name(n, int(info[0]), plane), partial=result)
 
 
 def _feature_metadata(plant, plane, attitude, flags, environment, actuators, sensors) -> dict:
