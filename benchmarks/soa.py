@@ -10,7 +10,7 @@ benchmark 2):
   against the scalar batch (all runs), next to the difference a 1-ulp change of each plant's mass
   makes in the scalar batch (the problem's own sensitivity to rounding);
 * the share of packed double instructions in the hot loop (numba ``inspect_asm`` of one group's
-  advance, compiled without the disk cache);
+  advance, compiled without the disk cache, with the SLP vectorizer as the kernel is);
 * flops per run-step (counted by :func:`flops_per_step`), the GFLOP/s they make and the fraction
   of the machine's peak (cores x FMA pipes x doubles per vector x 2 x clock).
 
@@ -19,6 +19,7 @@ Run: ``.venv/bin/python benchmarks/soa.py [--quick]``.
 
 from __future__ import annotations
 
+import inspect
 import os
 import re
 import sys
@@ -32,6 +33,8 @@ from quasivel.sim import _kernel, _kernel_soa
 from quasivel.sim._kernel_soa_math import LANES, W
 
 QUICK = "--quick" in sys.argv
+#: simulate_batch on the scalar kernel, whose packed arguments are recorded
+_SCALAR = {"engine": "scalar"} if "engine" in inspect.signature(qv.simulate_batch).parameters else {}
 
 
 def perturbed_case3(B, seed=0, ulp=0):
@@ -60,7 +63,7 @@ def packed_batch(sc, plants, **kw):
         for v in d:
             d[v] = recorder(k, v)
     try:
-        qv.simulate_batch(sc, plants, **kw)
+        qv.simulate_batch(sc, plants, **_SCALAR, **kw)
     finally:
         for d, s in zip(tables, saved):
             d.update(s)
@@ -146,7 +149,7 @@ def packed_share(asm: str) -> dict:
 
 def hot_loop_asm() -> str:
     """Assembly of one group's advance (the parallel entry's body), compiled here without the cache."""
-    from quasivel.sim._kernel_soa import SOA_FLAGS, _advance_group
+    from quasivel.sim._kernel_soa import SOA_FLAGS, _advance_group, slp_vectorize
 
     @nb.njit(cache=False, **SOA_FLAGS)
     def probe(S, T, i0, i1, n_steps, t0, dt, hold, Xo, MTo, status, steps, INFO):
@@ -155,7 +158,8 @@ def hot_loop_asm() -> str:
 
     sig = (nb.float64[::1], nb.float64[:, ::1], nb.int64, nb.int64, nb.int64, nb.float64, nb.float64, nb.int64,
            nb.float64[:, ::1], nb.float64[:, ::1], nb.int64[::1], nb.int64[::1], nb.float64[:, ::1])
-    probe.compile(sig)
+    with slp_vectorize():
+        probe.compile(sig)
     return probe.inspect_asm(sig)
 
 

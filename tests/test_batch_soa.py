@@ -10,6 +10,7 @@ block width), some of them stopped in the middle of a block by tightened stoppin
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
@@ -22,6 +23,8 @@ from quasivel.sim._kernel_soa_blocks import _NA, check_layout
 from quasivel.sim._kernel_soa_math import REDUCE_MAX, W, needs_libm, sincos
 
 RTOL = 1e-12
+#: simulate_batch on the scalar kernel, whose packed arguments are recorded
+_SCALAR = {"engine": "scalar"} if "engine" in inspect.signature(qv.simulate_batch).parameters else {}
 
 
 def _perturbed(sc, B, seed=0):
@@ -47,7 +50,7 @@ def _packed(scenario, plants, **kw):
         for v in d:
             d[v] = recorder(k, v)
     try:
-        qv.simulate_batch(scenario, plants, **kw)
+        qv.simulate_batch(scenario, plants, **_SCALAR, **kw)
     finally:
         for d, s in zip(tables, saved):
             d.update(s)

@@ -19,6 +19,7 @@ reassociation the scalar kernel's ``fastmath`` allows and this one does not use.
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numba as nb
@@ -28,10 +29,10 @@ from ._kernel_blocks import BLOCK, fill_table
 from ._kernel_law import LAW28, law_layout
 from ._kernel_metrics import LAST, finish_metrics
 from ._kernel_plant import E6, H3, V3
-from ._kernel_soa_blocks import accumulate_lane, derivatives_lane, group_layout, law28_lane
-from ._kernel_soa_math import W, needs_libm, sincos
+from ._kernel_soa_blocks import accumulate, derivatives, group_layout, law28
+from ._kernel_soa_math import W, ix, needs_libm, sincos
 
-__all__ = ["W", "run_batch_soa", "soa_supported", "SOA"]
+__all__ = ["W", "run_batch_soa", "soa_supported", "SOA", "slp_vectorize"]
 
 OK, NONFINITE, SINGULAR, BOUND = 0, 1, 2, 3
 
@@ -39,6 +40,24 @@ OK, NONFINITE, SINGULAR, BOUND = 0, 1, 2, 3
 #: loops run across runs, not along a reduction) and would let LLVM rewrite the Cody-Waite reduction.
 SOA_FLAGS = dict(nogil=True, error_model="numpy", fastmath={"contract"})
 _inl = nb.njit(inline="always", **SOA_FLAGS)
+
+
+@contextlib.contextmanager
+def slp_vectorize():
+    """Compile with LLVM's SLP vectorizer on (numba leaves it off: ``numba.config.SLP_VECTORIZE = 0``).
+
+    The lane loops ``for w in range(W)`` have a constant trip count, so LLVM unrolls them before its
+    loop vectorizer runs; only the SLP vectorizer then packs the W lanes into vector instructions.
+    numba reads the setting when it optimizes a module, so it is switched on only around the
+    compilation of the SoA entry points (:func:`run_batch_soa` compiles before it runs); code
+    loaded from numba's disk cache is the code compiled so.
+    """
+    old = nb.config.SLP_VECTORIZE
+    nb.config.SLP_VECTORIZE = 1
+    try:
+        yield
+    finally:
+        nb.config.SLP_VECTORIZE = old
 _pjit = nb.njit(cache=True, parallel=True, **SOA_FLAGS)
 
 
@@ -48,7 +67,7 @@ def _set_ref(S, T, row, RT, n):
     for k in range(2 * n):
         val = T[row, k]
         for w in range(W):
-            S[(RT + k) * W + w] = val
+            S[ix((RT + k) * W + w)] = val
 
 
 @_inl
@@ -60,21 +79,21 @@ def _trig(S, XO, TRIG, FL, v):
     for w in range(W):
         far = 0.0
         for k in range(na):
-            a = S[(XO + a0 + k) * W + w]
+            a = S[ix((XO + a0 + k) * W + w)]
             s, c = sincos(a)
-            S[(TRIG + 2 * k) * W + w] = s
-            S[(TRIG + 2 * k + 1) * W + w] = c
+            S[ix((TRIG + 2 * k) * W + w)] = s
+            S[ix((TRIG + 2 * k + 1) * W + w)] = c
             far += 1.0 if needs_libm(a) else 0.0
-        S[(FL + 3) * W + w] = far
+        S[ix((FL + 3) * W + w)] = far
     for w in range(W):
-        flag += S[(FL + 3) * W + w]
+        flag += S[ix((FL + 3) * W + w)]
     if flag > 0.0:
         for w in range(W):
             for k in range(na):
-                a = S[(XO + a0 + k) * W + w]
+                a = S[ix((XO + a0 + k) * W + w)]
                 if needs_libm(a):
-                    S[(TRIG + 2 * k) * W + w] = math.sin(a)
-                    S[(TRIG + 2 * k + 1) * W + w] = math.cos(a)
+                    S[ix((TRIG + 2 * k) * W + w)] = math.sin(a)
+                    S[ix((TRIG + 2 * k + 1) * W + w)] = math.cos(a)
 
 
 @_inl
@@ -89,14 +108,14 @@ def _stop(S, w, b, code, step, q, val, XO, X0, X, XN, TAU, MT, m, n, ms, Xo, MTo
     INFO[b, 0] = q
     INFO[b, 1] = val
     for j in range(m):
-        Xo[b, j] = S[(XO + j) * W + w]
+        Xo[b, j] = S[ix((XO + j) * W + w)]
     for j in range(ms):
-        MTo[b, j] = S[(MT + j) * W + w]
+        MTo[b, j] = S[ix((MT + j) * W + w)]
     for j in range(m):
-        S[(X + j) * W + w] = S[(X0 + j) * W + w]
-        S[(XN + j) * W + w] = S[(X0 + j) * W + w]
+        S[ix((X + j) * W + w)] = S[ix((X0 + j) * W + w)]
+        S[ix((XN + j) * W + w)] = S[ix((X0 + j) * W + w)]
     for j in range(n):
-        S[(TAU + j) * W + w] = 0.0
+        S[ix((TAU + j) * W + w)] = 0.0
 
 
 @_inl
@@ -116,7 +135,7 @@ def _advance_group(S, T, i0, i1, n_steps, t0, dt, hold, robust, discrete, b0, Xo
     t_end = t0 + n_steps * dt
     live = 0.0
     for w in range(W):
-        live += S[FL * W + w]
+        live += S[ix(FL * W + w)]
     if live == 0.0:
         return
     for i in range(i0, i1 + 1):
@@ -128,103 +147,98 @@ def _advance_group(S, T, i0, i1, n_steps, t0, dt, hold, robust, discrete, b0, Xo
         tick = i % hold == 0
         if tick:
             _trig(S, X, TRIG, FL, v)
-            for w in range(W):
-                law28_lane(S, robust, w, v, n, ne)
+            law28(S, robust, v, n, ne)
             bad = 0.0
             for w in range(W):
                 ok = 1.0
                 for j in range(n):
-                    ok = ok if abs(S[(TAUC + j) * W + w]) <= S[(LIM + m + j) * W + w] else 0.0
-                S[(FL + 2) * W + w] = (1.0 - ok) * S[FL * W + w]
+                    ok = ok if abs(S[ix((TAUC + j) * W + w)]) <= S[ix((LIM + m + j) * W + w)] else 0.0
+                S[ix((FL + 2) * W + w)] = (1.0 - ok) * S[ix(FL * W + w)]
             for w in range(W):
-                bad += S[(FL + 2) * W + w]
+                bad += S[ix((FL + 2) * W + w)]
             if bad > 0.0:
                 for w in range(W):
-                    if S[(FL + 2) * W + w] > 0.0:
+                    if S[ix((FL + 2) * W + w)] > 0.0:
                         for j in range(n):
-                            tc = S[(TAUC + j) * W + w]
-                            if not abs(tc) <= S[(LIM + m + j) * W + w]:
+                            tc = S[ix((TAUC + j) * W + w)]
+                            if not abs(tc) <= S[ix((LIM + m + j) * W + w)]:
                                 code = BOUND if math.isfinite(tc) else NONFINITE
                                 _stop(S, w, b0 + w, code, i, m + j, tc, X, X0, X, XN, TAU, MT, m, n, ms, Xo, MTo,
                                       status, steps, INFO)
-                                S[FL * W + w] = 0.0
+                                S[ix(FL * W + w)] = 0.0
                                 break
         first = i == 0
         wgt = 0.5 * dt if (first or t >= t_end - 0.25 * dt) else dt
         last = t >= t_end - LAST - 1e-12
-        for w in range(W):
-            accumulate_lane(S, t, wgt, last, first, w, n, ne)
+        accumulate(S, t, wgt, last, first, n, ne)
         if i == n_steps:
             break
         if discrete and tick:  # z_{k+1} = z_k + h (nu_d(t_k) - nu_k)
             for j in range(n):
                 for w in range(W):
-                    S[(X + ne + n + j) * W + w] += hold * dt * (S[(RT + j) * W + w] - S[(X + ne + j) * W + w])
+                    S[ix((X + ne + n + j) * W + w)] += hold * dt * (S[ix((RT + j) * W + w)] - S[ix((X + ne + j) * W + w)])
         # classical RK4, tau held: stages at t (row), t + dt/2 (row + 1, twice), t + dt (row + 2)
         for w in range(W):
-            S[(FL + 1) * W + w] = 0.0
+            S[ix((FL + 1) * W + w)] = 0.0
         for s in range(4):
             XO = X if s == 0 else XS
             if s > 0:
                 hs = dt if s == 3 else h2
                 for j in range(m):
                     for w in range(W):
-                        S[(XS + j) * W + w] = S[(X + j) * W + w] + hs * S[(K + (s - 1) * m + j) * W + w]
+                        S[ix((XS + j) * W + w)] = S[ix((X + j) * W + w)] + hs * S[ix((K + (s - 1) * m + j) * W + w)]
                 if s != 2:
                     _set_ref(S, T, row + (s + 1) // 2, RT, n)
             if s > 0 or not tick:  # at a tick, stage 0's angles are the law's
                 _trig(S, XO, TRIG, FL, v)
-            for w in range(W):
-                sg = derivatives_lane(S, XO, K + s * m, discrete, w, v, n, ne)
-                old = S[(FL + 1) * W + w]
-                S[(FL + 1) * W + w] = sg if sg > old else old
+            derivatives(S, XO, K + s * m, discrete, v, n, ne)
         for j in range(m):
             for w in range(W):
-                S[(XN + j) * W + w] = S[(X + j) * W + w] + dt / 6.0 * (
-                    S[(K + j) * W + w] + 2.0 * S[(K + m + j) * W + w] + 2.0 * S[(K + 2 * m + j) * W + w] +
-                    S[(K + 3 * m + j) * W + w])
+                S[ix((XN + j) * W + w)] = S[ix((X + j) * W + w)] + dt / 6.0 * (
+                    S[ix((K + j) * W + w)] + 2.0 * S[ix((K + m + j) * W + w)] + 2.0 * S[ix((K + 2 * m + j) * W + w)] +
+                    S[ix((K + 3 * m + j) * W + w)])
         bad = 0.0
         for w in range(W):
             ok = 1.0
             for j in range(m):
-                ok = ok if abs(S[(XN + j) * W + w]) <= S[(LIM + j) * W + w] else 0.0
+                ok = ok if abs(S[ix((XN + j) * W + w)]) <= S[ix((LIM + j) * W + w)] else 0.0
             if v == E6:
-                th = S[(XN + 4) * W + w]
+                th = S[ix((XN + 4) * W + w)]
                 ct = sincos(th)[1]
-                ok = ok if (abs(ct) >= S[(LIM + m + n) * W + w] and not needs_libm(th)) else 0.0
-            ok = ok if S[(FL + 1) * W + w] == 0.0 else 0.0
-            S[(FL + 2) * W + w] = 1.0 - ok
+                ok = ok if (abs(ct) >= S[ix((LIM + m + n) * W + w)] and not needs_libm(th)) else 0.0
+            ok = ok if S[ix((FL + 1) * W + w)] == 0.0 else 0.0
+            S[ix((FL + 2) * W + w)] = 1.0 - ok
         for w in range(W):
-            bad += S[(FL + 2) * W + w]
+            bad += S[ix((FL + 2) * W + w)]
         if bad > 0.0:
             for w in range(W):
-                if S[(FL + 2) * W + w] == 0.0:
+                if S[ix((FL + 2) * W + w)] == 0.0:
                     continue
                 b = b0 + w
-                if S[FL * W + w] == 0.0:  # a masked lane: back to its initial state
+                if S[ix(FL * W + w)] == 0.0:  # a masked lane: back to its initial state
                     for j in range(m):
-                        S[(XN + j) * W + w] = S[(X0 + j) * W + w]
+                        S[ix((XN + j) * W + w)] = S[ix((X0 + j) * W + w)]
                     continue
-                if S[(FL + 1) * W + w] > 0.0:  # an RK4 stage at the singularity: x stays at the step's start
-                    _stop(S, w, b, SINGULAR, i, 4.0, S[(X + 4) * W + w], X, X0, X, XN, TAU, MT, m, n, ms, Xo, MTo,
+                if S[ix((FL + 1) * W + w)] > 0.0:  # an RK4 stage at the singularity: x stays at the step's start
+                    _stop(S, w, b, SINGULAR, i, 4.0, S[ix((X + 4) * W + w)], X, X0, X, XN, TAU, MT, m, n, ms, Xo, MTo,
                           status, steps, INFO)
-                    S[FL * W + w] = 0.0
+                    S[ix(FL * W + w)] = 0.0
                     continue
                 for j in range(m):
-                    xj = S[(XN + j) * W + w]
-                    if not abs(xj) <= S[(LIM + j) * W + w]:
+                    xj = S[ix((XN + j) * W + w)]
+                    if not abs(xj) <= S[ix((LIM + j) * W + w)]:
                         code = BOUND if math.isfinite(xj) else NONFINITE
                         _stop(S, w, b, code, i + 1, j, xj, XN, X0, X, XN, TAU, MT, m, n, ms, Xo, MTo, status, steps,
                               INFO)
-                        S[FL * W + w] = 0.0
+                        S[ix(FL * W + w)] = 0.0
                         break
-                if S[FL * W + w] > 0.0 and v == E6 and abs(math.cos(S[(XN + 4) * W + w])) < S[(LIM + m + n) * W + w]:
-                    _stop(S, w, b, SINGULAR, i + 1, 4.0, S[(XN + 4) * W + w], XN, X0, X, XN, TAU, MT, m, n, ms, Xo,
+                if S[ix(FL * W + w)] > 0.0 and v == E6 and abs(math.cos(S[ix((XN + 4) * W + w)])) < S[ix((LIM + m + n) * W + w)]:
+                    _stop(S, w, b, SINGULAR, i + 1, 4.0, S[ix((XN + 4) * W + w)], XN, X0, X, XN, TAU, MT, m, n, ms, Xo,
                           MTo, status, steps, INFO)
-                    S[FL * W + w] = 0.0
+                    S[ix(FL * W + w)] = 0.0
         for j in range(m):
             for w in range(W):
-                S[(X + j) * W + w] = S[(XN + j) * W + w]
+                S[ix((X + j) * W + w)] = S[ix((XN + j) * W + w)]
 
 
 @_inl
@@ -235,12 +249,12 @@ def _finish_group(S, t0, dt, n_steps, b0, Xo, MTo, status, steps, n, ne):
     m = ne + 2 * n
     ms = 15 * n + 3  # metrics_size(n), checked by check_layout
     for w in range(W):
-        if S[FL * W + w] > 0.0:
+        if S[ix(FL * W + w)] > 0.0:
             b = b0 + w
             for j in range(m):
-                Xo[b, j] = S[(X + j) * W + w]
+                Xo[b, j] = S[ix((X + j) * W + w)]
             for j in range(ms):
-                MTo[b, j] = S[(MT + j) * W + w]
+                MTo[b, j] = S[ix((MT + j) * W + w)]
             finish_metrics(MTo[b], t0 + n_steps * dt, dt, n_steps, n)
             status[b] = OK
             steps[b] = n_steps
@@ -399,5 +413,11 @@ def run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ref, MT, status, steps, LI
     Xo[:B], MTo[:B], st[:B], sp[:B], info[:B] = X, MT, status, steps, INFO
     robust = bool(np.any(np.asarray(C)[:, law_layout.py_func(_dims(v)[0])[9]] > 0.0))
     discrete = bool(flags is not None and int(flags[0]) != 0)
-    SOA[v](WS, float(t0), float(dt), int(n_steps), int(hold), ref, robust, discrete, Xo, MTo, st, sp, info)
+    call = (WS, float(t0), float(dt), int(n_steps), int(hold), ref, robust, discrete, Xo, MTo, st, sp, info)
+    entry = SOA[v]
+    sig = tuple(nb.typeof(a) for a in call)
+    if sig not in entry.overloads:
+        with slp_vectorize():
+            entry.compile(sig)
+    entry(*call)
     X[:], MT[:], status[:], steps[:], INFO[:] = Xo[:B], MTo[:B], st[:B], sp[:B], info[:B]

@@ -58,6 +58,13 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 
 
 @inline
+def ix(k):
+    """The index ``k`` (>= 0) as unsigned: numba then emits no negative-index wraparound, whose select
+    hides from LLVM that consecutive lanes are consecutive in memory (and stops it vectorizing)."""
+    return np.uint64(k)
+
+
+@inline
 def needs_libm(x):
     """Whether :func:`sincos` does not cover ``x`` (``|x| > REDUCE_MAX`` or NaN)."""
     return not abs(x) <= REDUCE_MAX
