@@ -75,7 +75,7 @@ def c_alloc(scenario) -> CAlloc | None:
         More than :data:`K_MAX` thrusters, naming the scenario file.
     """
     from ..model.allocation import ATTAIN_RTOL, MULT_RTOL, STRICT_RTOL
-    from ..model.allocation_kernel import _CHOL_RESIDUAL, _CHOL_RTOL, _RANK_RTOL
+    from ..model.allocation_kernel import CHOL_RESIDUAL, CHOL_RTOL, RANK_RTOL
     from ..sim._structures import METHODS, act_structure
     from .c_law import c_array, c_double
 
@@ -90,7 +90,7 @@ def c_alloc(scenario) -> CAlloc | None:
     T = np.array(act.T, dtype=float)
     tol = "\n".join(f"#define {name} {c_double(v)}" for name, v in (
         ("QV_ATTAIN_RTOL", ATTAIN_RTOL), ("QV_MULT_RTOL", MULT_RTOL), ("QV_STRICT_RTOL", STRICT_RTOL),
-        ("QV_RANK_RTOL", _RANK_RTOL), ("QV_CHOL_RTOL", _CHOL_RTOL), ("QV_CHOL_RESIDUAL", _CHOL_RESIDUAL)))
+        ("QV_RANK_RTOL", RANK_RTOL), ("QV_CHOL_RTOL", CHOL_RTOL), ("QV_CHOL_RESIDUAL", CHOL_RESIDUAL)))
     data = "\n".join([
         c_array("qv_T", T, f"thrust configuration matrix T (N/N, N m/N), {T.shape[0]} x {k} row-major: "
                            "tau = T f (Fossen 2011, eq. 11.24)", per_line=k if k <= 8 else 8),

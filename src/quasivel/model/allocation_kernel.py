@@ -25,7 +25,7 @@ them together to 1e-10):
   ``R^n`` its target is the least ``sum(w z^2)`` with zero residual (so an attainable ``tau``
   usually ends stage 1 at, or next to, the stage-2 answer, and stage 2 starts from that free set
   with its multiplier); otherwise a basic least-squares solution (Householder QR with column
-  pivoting, rank truncated at ``_RANK_RTOL``);
+  pivoting, rank truncated at ``RANK_RTOL``);
 * when ``tau`` is not attainable, the thrusters with a strictly non-zero stage-1 multiplier stay
   on their bound in stage 2, and stage 2 is skipped when the remaining free columns are
   independent (the answer is then unique);
@@ -47,14 +47,17 @@ import numpy as np
 
 from .allocation import ATTAIN_RTOL, MULT_RTOL, STRICT_RTOL
 
-__all__ = ["allocate_qp", "allocate_pinv"]
+__all__ = ["allocate_qp", "allocate_pinv", "RANK_RTOL", "CHOL_RTOL", "CHOL_RESIDUAL"]
 
-#: A pivot of the QR below this fraction of the first (largest) one ends the numerical rank.
-_RANK_RTOL = 1e-11
-#: The Cholesky route gives up on a pivot below this fraction of the largest diagonal of M, or when
-#: the constraint residual |c - T_F x|_inf stays above _CHOL_RESIDUAL (sum |c| + sum |t_ij x_j|).
-_CHOL_RTOL = 1e-13
-_CHOL_RESIDUAL = 1e-14
+#: A pivot of the QR below this fraction of the first (largest) one ends the numerical rank
+#: (also ``QV_RANK_RTOL`` of the generated C, :mod:`quasivel.codegen.c_alloc`).
+RANK_RTOL = 1e-11
+#: The Cholesky route gives up on a pivot below this fraction of the largest diagonal of M
+#: (also ``QV_CHOL_RTOL`` of the generated C).
+CHOL_RTOL = 1e-13
+#: The Cholesky route also gives up when the constraint residual |c - T_F x|_inf stays above
+#: this fraction of its scale, sum |c| + sum |t_ij x_j| (also ``QV_CHOL_RESIDUAL`` of the generated C).
+CHOL_RESIDUAL = 1e-14
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -88,7 +91,7 @@ def _qr(C, m, n, V, beta, piv):
         norm = math.sqrt(best)
         if j == 0:
             r00 = norm
-        if norm == 0.0 or norm <= _RANK_RTOL * r00:
+        if norm == 0.0 or norm <= RANK_RTOL * r00:
             break
         x0 = C[j, j]
         alpha = -norm if x0 >= 0.0 else norm
@@ -209,7 +212,7 @@ def _min_norm_chol(T, c, w, free, n, k, S, piv, u, rho, dl, z, lam):
     M = T_F W_F^-1 T_F^T = P L L^T P^T (pivoted Cholesky), M lam = c, x_F = W_F^-1 T_F^T lam, then
     one step of iterative refinement on the constraint residual c - T_F x_F. Returns False (and
     the caller takes the QR route) when M is numerically singular or the residual stays above
-    ``_CHOL_RESIDUAL`` of its scale: the squared condition number is only trusted where checked.
+    ``CHOL_RESIDUAL`` of its scale: the squared condition number is only trusted where checked.
     """
     for j in range(k):  # z holds 1/w on the free set, 0 elsewhere, until x overwrites it
         z[j] = 1.0 / w[j] if free[j] else 0.0
@@ -233,7 +236,7 @@ def _min_norm_chol(T, c, w, free, n, k, S, piv, u, rho, dl, z, lam):
             if S[p, p] > best:
                 best = S[p, p]
                 bp = p
-        if best <= _CHOL_RTOL * d00:
+        if best <= CHOL_RTOL * d00:
             return False
         if bp != j:
             for q in range(n):  # symmetric swap: rows j, bp, then columns j, bp
@@ -271,7 +274,7 @@ def _min_norm_chol(T, c, w, free, n, k, S, piv, u, rho, dl, z, lam):
         res = 0.0
         for i in range(n):
             res = max(res, abs(rho[i]))
-        if res <= _CHOL_RESIDUAL * scale:
+        if res <= CHOL_RESIDUAL * scale:
             return True
         if it == 1:
             return False
