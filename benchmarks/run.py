@@ -13,6 +13,8 @@ Medians over repeats; nothing here is asserted by the tests.
 8. one ``qv_law_step`` of the C law of ``quasivel codegen case3`` (gcc -O2 driver) vs a RealTimeLaw call
 9. single closed loop with every real-vehicle feature off, vs the kernel before them (benchmarks/legacy_kernel.py,
    the same run, bit-identical); and bluerov2_current (current, allocation, thruster lag, sensors, discrete controller)
+10. the vectorized batch (issue 10): case3 and bluerov2_current batches of 1,000 vs one by one, their largest
+    difference, and `quasivel sweep case2 --samples 20000` with the scalar and the vectorized engine
 """
 
 import argparse
@@ -354,8 +356,92 @@ def bench_features(quick):
            identical=same, ms_bluerov2=t_on * 1e3)
 
 
+def _rel(a, b):
+    """Largest ``|a - b| / max(|b|, 1e-300)`` over the finite entries of b."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    ok = np.isfinite(b)
+    return float(np.max(np.abs(a[ok] - b[ok]) / np.maximum(np.abs(b[ok]), 1e-300))) if ok.any() else 0.0
+
+
+def _batch_vs_single(sc, plants, n_seq, reps, engine):
+    """(batch rate, one-by-one rate, largest relative difference of the final states over the first 10 runs)."""
+    dt, T = float(sc.options["dt"]), float(sc.options["t_final"])
+    opts = {k: sc.options[k] for k in ("control_period", "environment", "actuators", "sensors", "integrator",
+                                        "current_feedforward", "eta0", "nu0") if sc.options.get(k) is not None}
+    qv.simulate_batch(sc, plants[:2], dt=dt, t_final=0.1, engine=engine)  # compile / load
+    t_b = median_time(lambda: qv.simulate_batch(sc, plants, dt=dt, t_final=T, engine=engine), reps)
+    b = qv.simulate_batch(sc, plants, dt=dt, t_final=T, engine=engine)
+    one = lambda p: qv.simulate_closed_loop(p, sc.controller, sc.reference, dt=dt, t_final=T, **opts)  # noqa: E731
+    one(plants[0])
+    t_s = median_time(lambda: [one(p) for p in plants[:n_seq]], reps)
+    dev = max(_rel(b.final_state[i], np.concatenate([(r := one(p)).eta[-1], r.nu[-1], r.z[-1]]))
+              for i, p in enumerate(plants[:10]))
+    steps = T / dt
+    return len(plants) * steps / t_b, n_seq * steps / t_s, dev, t_b
+
+
+def _sweep_run(engine, samples):
+    """Wall time (s) and peak RSS (MB) of ``quasivel sweep case2 --samples N --dt 0.01`` in a new process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, QUASIVEL_BATCH_ENGINE=engine)
+        cmd = [str(Path(PY).with_name("quasivel")), "sweep", "case2", "--samples", str(samples), "--seed", "1",
+               "--dt", "0.01", "--out", str(Path(tmp) / "s.sqlite")]
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        _, status, ru = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        if os.waitstatus_to_exitcode(status) != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed: {proc.stderr.read().decode()[-2000:]}")
+        return wall, ru.ru_maxrss / 1024.0
+
+
+def bench_soa(quick):
+    """Issue 10's five figures: the vectorized batch against one run at a time."""
+    import soa
+
+    B = 200 if quick else 1000
+    sc = qv.load_scenario("case3")
+    plants = soa.perturbed_case3(B)
+    n_seq, reps = (20, 1) if quick else (100, 3)
+    sc.options.update(dt=0.01, t_final=60.0)
+    r1, s1, d1, t1 = _batch_vs_single(sc, plants, n_seq, reps, "auto")
+    r1s, _, d1s, t1s = _batch_vs_single(sc, plants, 5, 1, "scalar")
+    bl = qv.load_scenario("bluerov2_current")
+    rng = np.random.default_rng(2)
+    plants2 = [bl.plant.scaled(added_mass=rng.uniform(0.8, 1.2), linear_damping=rng.uniform(0.8, 1.2),
+                               quadratic_damping=rng.uniform(0.8, 1.2)) for _ in range(B)]
+    r2, s2, d2, t2 = _batch_vs_single(bl, plants2, n_seq // 2, reps, "auto")
+    share = None
+    try:
+        share = soa.packed_share(soa.hot_loop_asm())
+    except Exception as exc:  # inspection needs a compile without the cache; report why it is missing
+        share = {"error": str(exc)}
+    samples = 2000 if quick else 20000
+    (w_old, m_old), (w_new, m_new) = _sweep_run("scalar", samples), _sweep_run("auto", samples)
+    t9 = RESULTS.get(9, {})
+    lines = [
+        f"1. case3 x {B}, dt 10 ms, 60 s: simulate_batch {r1:12,.0f} vehicle-steps/s ({t1:.2f} s); one by one "
+        f"(qv.simulate, 1 core) {s1:,.0f}; ratio {r1 / s1:.1f} x (target >= 6, aim 10); the scalar batch engine "
+        f"{r1s:,.0f} ({r1s / s1:.1f} x, {t1s:.2f} s)",
+        f"2. bluerov2_current x {B} (current, 8-thruster QP allocation, lag, DVL noise, 10 Hz discrete law): "
+        f"{r2:12,.0f} vehicle-steps/s ({t2:.2f} s); one by one {s2:,.0f}; ratio {r2 / s2:.1f} x (target >= 4)",
+        f"3. largest relative difference of a run's final state against its single run: case3 {d1:.2g} "
+        f"(scalar engine {d1s:.2g}), bluerov2_current {d2:.2g} (target <= 1e-12)",
+        "4. single run: " + (f"{t9['ms_off']:.1f} ms vs the 0.2 kernel's {t9['baseline_ms']:.1f} ms "
+                             f"(ratio {t9['ratio']:.3f}, benchmark 9 of this run)" if t9 else
+                             "see benchmark 9 (run with --only 9,10)"),
+        f"5. quasivel sweep case2 --samples {samples} --dt 0.01: scalar engine {w_old:.1f} s, {m_old:.0f} MB peak; "
+        f"vectorized {w_new:.1f} s, {m_new:.0f} MB ({w_old / w_new:.2f} x)",
+        f"   packed double instructions in the SoA hot loop: {share}",
+    ]
+    report(10, "vectorized (structure-of-arrays) batch: the five targets of issue 10", lines,
+           ratio_case3=r1 / s1, rate_case3=r1, baseline_case3=s1, ratio_scalar_engine=r1s / s1,
+           ratio_bluerov2=r2 / s2, rate_bluerov2=r2, max_rel_diff_case3=d1, max_rel_diff_bluerov2=d2,
+           sweep_scalar_s=w_old, sweep_scalar_mb=m_old, sweep_soa_s=w_new, sweep_soa_mb=m_new, packed=share)
+
+
 BENCHES = {1: bench_single, 2: bench_batch, 3: bench_latency, 4: bench_startup, 5: bench_long, 6: bench_accuracy,
-           7: bench_cli_startup, 8: bench_c_law, 9: bench_features}
+           7: bench_cli_startup, 8: bench_c_law, 9: bench_features, 10: bench_soa}
 
 
 def main():

@@ -5,6 +5,7 @@ import pytest
 
 import quasivel as qv
 from quasivel.sim import metrics
+from quasivel.errors import ConfigError
 
 SC3 = qv.load_scenario("case3")
 
@@ -15,17 +16,25 @@ def _plants(scenario, k, seed=0):
                                   linear_damping=rng.uniform(0.5, 1.5)) for _ in range(k)]
 
 
+def _same(a, b, engine):
+    """Bit for bit on the scalar engine (the same compiled computation); within 1e-12 on the vectorized one
+    (its own sin/cos and no reassociation, issue 10's target 3)."""
+    if engine == "scalar":
+        return np.array_equal(a, b)
+    return np.allclose(a, b, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("engine", ["scalar", "auto"])
 @pytest.mark.parametrize("name", ["case1", "case3"])
-def test_each_batch_run_is_the_single_run(name):
+def test_each_batch_run_is_the_single_run(name, engine):
     sc = qv.load_scenario(name)
     plants = _plants(sc, 5)
     dt, T = 0.01, 12.0
-    b = qv.simulate_batch(sc, plants, dt=dt, t_final=T, chunk=2)
+    b = qv.simulate_batch(sc, plants, dt=dt, t_final=T, chunk=2, engine=engine)
     assert list(b.status) == ["ok"] * 5 and np.all(b.steps == round(T / dt))
     for i, p in enumerate(plants):
         r = qv.simulate(p, sc.controller, sc.reference, dt=dt, t_final=T)
-        # bit for bit: the same compiled computation
-        assert np.array_equal(b.final_state[i], np.concatenate([r.eta[-1], r.nu[-1], r.z[-1]]))
+        assert _same(b.final_state[i], np.concatenate([r.eta[-1], r.nu[-1], r.z[-1]]), engine)
         s = metrics.summary(r)
         for key in ("iae", "rms_last_10s", "max_abs_error_after_5s", "max_abs_error_after_10s", "max_abs_tau",
                     "saturated_fraction"):
@@ -34,17 +43,18 @@ def test_each_batch_run_is_the_single_run(name):
         assert np.all(np.isnan(b.metrics["max_abs_error_after_20s"][i]))  # horizon shorter than 20 s
         assert b.metrics["final_lyapunov"][i] == pytest.approx(r.lyapunov[-1], rel=1e-12)
         assert np.allclose(b.metrics["ise"][i], metrics.ise(r), rtol=1e-12)
-        assert np.array_equal(b.metrics["final_error"][i], r.error[-1])
+        assert _same(b.metrics["final_error"][i], r.error[-1], engine)
 
 
-def test_batch_over_controllers_and_3dof():
+@pytest.mark.parametrize("engine", ["scalar", "auto"])
+def test_batch_over_controllers_and_3dof(engine):
     v = qv.load_vehicle("cybership2")
     gains = [qv.GVCController(v, [k, k, k / 2], [5, 5, 2], [1, 1, 1]) for k in (5.0, 10.0, 20.0)]
     ref = qv.paper39(3)
-    b = qv.simulate_batch(controllers=gains, plants=[v] * 3, reference=ref, dt=0.02, t_final=10.0)
+    b = qv.simulate_batch(controllers=gains, plants=[v] * 3, reference=ref, dt=0.02, t_final=10.0, engine=engine)
     for i, c in enumerate(gains):
         r = qv.simulate(v, c, ref, dt=0.02, t_final=10.0)
-        assert np.array_equal(b.final_state[i], np.concatenate([r.eta[-1], r.nu[-1], r.z[-1]]))
+        assert _same(b.final_state[i], np.concatenate([r.eta[-1], r.nu[-1], r.z[-1]]), engine)
     # higher gains track better
     assert b.metrics["iae"][0, 0] > b.metrics["iae"][2, 0]
 
@@ -141,3 +151,15 @@ def test_simulate_batch_from_two_threads_at_once_gives_the_sequential_results(tm
     env = {**os.environ, "NUMBA_THREADING_LAYER": "workqueue", "NUMBA_NUM_THREADS": "2"}
     p = subprocess.run([sys.executable, "-c", _THREADS], env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0 and p.stdout.strip() == "same", (p.returncode, p.stdout, p.stderr[-2000:])
+
+
+def test_batch_engine_choice_is_checked(monkeypatch):
+    """engine='soa' where the vectorized kernel does not apply, or an unknown engine, is a one-line error."""
+    sc = qv.load_scenario("bluerov2_current")
+    with pytest.raises(ConfigError, match="vectorized batch kernel covers"):
+        qv.simulate_batch(sc, [sc.plant], t_final=0.1, engine="soa")
+    with pytest.raises(ConfigError, match="must be one of auto, soa, scalar"):
+        qv.simulate_batch(sc, [sc.plant], t_final=0.1, engine="gpu")
+    monkeypatch.setenv("QUASIVEL_BATCH_ENGINE", "fast")
+    with pytest.raises(ConfigError, match=r"QUASIVEL_BATCH_ENGINE.*must be one of"):
+        qv.simulate_batch(sc, [sc.plant], t_final=0.1)

@@ -9,13 +9,14 @@ by the same rule (divergence bounds, pitch singularity).
 
 from __future__ import annotations
 
+import os
 import threading
 from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
 
-from . import _kernel, _structures
+from . import _kernel, _kernel_soa, _structures
 from ..control.base import LawController
 from ..errors import ConfigError
 from .simulate import DivergenceBounds, _initial_state, _steps, plant_arrays, quantity_name
@@ -103,6 +104,27 @@ def _stack(kind, structures, what):
         raise ConfigError("the runs of a batch must have structures of one shape", key=what) from None
 
 
+ENGINES = ("auto", "soa", "scalar")
+
+
+def _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags) -> bool:
+    """Whether the batch runs on the vectorized kernel: ``engine`` (else ``$QUASIVEL_BATCH_ENGINE``, else auto)."""
+    source = "engine"
+    if engine is None:
+        engine, source = os.environ.get("QUASIVEL_BATCH_ENGINE", "auto").strip().lower() or "auto", \
+            "$QUASIVEL_BATCH_ENGINE"
+    if engine not in ENGINES:
+        raise ConfigError(f"must be one of {', '.join(ENGINES)}, got {engine!r}", key=source)
+    if engine == "scalar":
+        return False
+    supported = _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, flags)
+    if engine == "soa" and not supported:
+        raise ConfigError("the vectorized batch kernel covers the law (28) in 3 DOF or 6 DOF with Euler angles "
+                          "and no current, thrusters, sensors or damping terms; use engine='scalar' or 'auto'",
+                          key=source)
+    return supported
+
+
 def simulate_batch(
     scenario=None,
     plants: Sequence[Vehicle] | None = None,
@@ -117,6 +139,7 @@ def simulate_batch(
     chunk: int = 16,
     environments=None,
     sensors=None,
+    engine: str | None = None,
 ) -> BatchResult:
     """Simulate B closed loops in parallel and return their metrics.
 
@@ -149,6 +172,12 @@ def simulate_batch(
         every run has a current or none has, and their tables have one length.
     sensors : sequence of Sensors or None, optional
         One set of sensors per run (default: the scenario's for every run); likewise all or none.
+    engine : {"auto", "soa", "scalar"}, optional
+        ``"soa"``: the vectorized kernel (:mod:`quasivel.sim._kernel_soa`, W runs per SIMD block),
+        which covers the law (28) without the real-vehicle features (a ConfigError elsewhere);
+        ``"scalar"``: one run at a time per thread; ``"auto"`` (default, or
+        ``$QUASIVEL_BATCH_ENGINE``): the vectorized kernel where it applies. The two agree within
+        1e-12 relative (``tests/test_batch_soa.py``).
 
 
     Raises
@@ -224,10 +253,15 @@ def simulate_batch(
     MT = np.zeros((B, _kernel.metrics_size(n)))
     status = np.zeros(B, dtype=np.int64)
     steps = np.zeros(B, dtype=np.int64)
+    vectorized = _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags)
     with _KERNEL_LOCK:
-        entry = _kernel.BATCH if _structures.features_on(ENV, ACT, SENS, flags) else _kernel.BATCH_PLAIN
-        entry[v](X, 0.0, dt_, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, reference.kernel_arrays(), MT,
-                         status, steps, max(1, int(chunk)), LIM, INFO)
+        if vectorized:
+            _kernel_soa.run_batch_soa(X, 0.0, dt_, n_steps, hold, P, C, LX, reference.kernel_arrays(), MT, status,
+                                      steps, LIM, INFO, v, flags)
+        else:
+            entry = _kernel.BATCH if _structures.features_on(ENV, ACT, SENS, flags) else _kernel.BATCH_PLAIN
+            entry[v](X, 0.0, dt_, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, reference.kernel_arrays(), MT,
+                     status, steps, max(1, int(chunk)), LIM, INFO)
     if v == _kernel.Q6:  # final states and quantities in the Euler layout
         X = np.column_stack([X[:, :3], _structures.euler_from_quat(X[:, 3:7]), X[:, 7:]])
         euler_index = (_structures.quaternion_quantity(int(q))[0] for q in INFO[:, 0])

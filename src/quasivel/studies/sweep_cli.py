@@ -506,7 +506,7 @@ def _markdown(table: SweepTable, envelopes: dict, note: str | None, figures: lis
     L += ["", "## Error envelopes", ""]
     if envelopes:
         for c, env in envelopes.items():
-            check = ("equal to the stored ones" if env.mismatches == 0
+            check = ("equal to the stored ones (relative 1e-9)" if env.mismatches == 0
                      else f"differ from the stored ones in {env.mismatches} runs")
             L.append(f"- `{c}`: {env.runs} re-simulated runs (the `ok` runs with the lowest sample indices, at "
                      f"most the `--max-runs` limit); their final errors are {check}.")

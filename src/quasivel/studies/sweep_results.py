@@ -200,6 +200,10 @@ def _rerun(ctx: _Context, sample: int, name: str, log_every: int) -> Result:
                                 metadata={"scenario": ctx.scenario.name, "sweep_sample": sample}, **opts)
 
 
+#: Relative tolerance of a re-simulated run's final error against the stored one (:func:`error_envelopes`).
+RERUN_RTOL = 1e-9
+
+
 @dataclass(frozen=True, eq=False)
 class Envelope:
     """Quantiles over runs of the velocity error ``nu_d - nu`` of one controller.
@@ -216,7 +220,9 @@ class Envelope:
     samples : ndarray of int
         Their sample indices.
     mismatches : int
-        Re-simulated runs whose final error differs from the stored one (expected 0).
+        Re-simulated runs whose final error differs from the stored one by more than
+        :data:`RERUN_RTOL` (expected 0: a re-run is a single run, the stored one came from the batch
+        engine, and the two agree within 1e-12, bit for bit on the scalar engine).
     """
 
     controller: str
@@ -271,7 +277,8 @@ def error_envelopes(table: SweepTable, *, max_runs: int = 200, quantiles: Iterab
                 bad += 1
                 continue
             stored = table.metrics["final_error"][r]
-            bad += int(not np.array_equal(res.error[-1], stored))
+            scale = RERUN_RTOL * np.max(np.abs(stored))
+            bad += int(not np.allclose(res.error[-1], stored, rtol=RERUN_RTOL, atol=scale))
             errors.append(res.error)
             used.append(int(table.sample[r]))
         if errors:

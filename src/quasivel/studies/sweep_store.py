@@ -155,7 +155,9 @@ def scenario_sha256(scenario) -> str:
 
 @functools.cache
 def code_identity() -> str:
-    """The code a run's numbers depend on: numpy and numba versions and a hash of quasivel's computing modules.
+    """The code a run's numbers depend on: numpy and numba versions, a hash of quasivel's computing modules
+    and the batch engine (``$QUASIVEL_BATCH_ENGINE``: the vectorized and the scalar engine agree to
+    1e-12, not to the bit).
 
     Modules that only present results (:data:`_PRESENTATION`: CLI, plots, reports)
     are left out. Computed once per process.
@@ -168,7 +170,8 @@ def code_identity() -> str:
         if f.relative_to(root).as_posix() in _PRESENTATION:
             continue
         h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
-    return f"numpy {np.__version__}, numba {numba.__version__}, source {h.hexdigest()[:16]}"
+    engine = os.environ.get("QUASIVEL_BATCH_ENGINE", "auto").strip().lower() or "auto"
+    return f"numpy {np.__version__}, numba {numba.__version__}, source {h.hexdigest()[:16]}, batch engine {engine}"
 
 
 @functools.cache
