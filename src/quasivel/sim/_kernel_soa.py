@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 
 import numba as nb
 import numpy as np
@@ -52,12 +53,19 @@ def slp_vectorize():
     compilation of the SoA entry points (:func:`run_batch_soa` compiles before it runs); code
     loaded from numba's disk cache is the code compiled so.
     """
-    old = nb.config.SLP_VECTORIZE
-    nb.config.SLP_VECTORIZE = 1
+    from numba.core import config
+
+    env = os.environ.get("NUMBA_SLP_VECTORIZE")
+    os.environ["NUMBA_SLP_VECTORIZE"] = "1"  # numba re-reads its settings from the environment when that changes
+    config.reload_config()
     try:
         yield
     finally:
-        nb.config.SLP_VECTORIZE = old
+        if env is None:
+            del os.environ["NUMBA_SLP_VECTORIZE"]
+        else:
+            os.environ["NUMBA_SLP_VECTORIZE"] = env
+        config.reload_config()
 _pjit = nb.njit(cache=True, parallel=True, **SOA_FLAGS)
 
 
