@@ -13,7 +13,7 @@ A run stops by the rule of :func:`quasivel.sim._kernel.advance`, with its status
 its initial state and ignored) while the other lanes go on. A batch that is not a multiple of W is
 padded with copies of its last run, whose results are discarded. The blocks are spread over numba's
 threads. Each run equals the scalar kernel's within rounding: the same operations in the same order
-but for sin/cos (:func:`~quasivel.sim._kernel_soa_math.sincos`, within 1 ulp of libm) and the
+but for sin/cos (:func:`~quasivel.sim._kernel_soa_math.sincos`, within 2 ulp of libm) and the
 reassociation the scalar kernel's ``fastmath`` allows and this one does not use.
 """
 

@@ -2,8 +2,9 @@
 
 Each function computes a block of :data:`~quasivel.sim._kernel_soa_math.W` runs as a sequence of
 short ``for w in range(W)`` loops, one per output entry, each with a few loads and one or two
-stores, which LLVM turns into vector code (a loop body with hundreds of memory accesses is
-left scalar: LLVM stops analysing its dependences). Every quantity
+stores: LLVM unrolls each (W is a constant) and its SLP vectorizer, switched on for these entries
+(:func:`quasivel.sim._kernel_soa.slp_vectorize`), packs the W lanes into vector instructions.
+Lane indices are unsigned (:func:`~quasivel.sim._kernel_soa_math.ix`). Every quantity
 of the block lives in one flat array ``S`` (a group's memory, :func:`group_layout`): quantity ``q``
 entry ``j`` of lane ``w`` is ``S[ix((q + j) * W + w)]``, so that every offset is a compile-time constant
 and LLVM can prove that no two quantities overlap. The operations are those of the scalar blocks

@@ -9,7 +9,7 @@ LLVM (``numba -s``: "llvmlite Using SVML Patched LLVM"); the llvmlite wheels of 
 not patched, so installing ``intel-cmplr-lib-rt`` does not switch it on. :func:`sincos` is
 therefore written out in arithmetic that LLVM vectorizes: the Cody-Waite reduction by pi/2 in
 three 33-bit parts and the minimax polynomials of fdlibm's ``__kernel_sin``/``__kernel_cos``
-(Sun Microsystems, 1993), within 1 ulp of the C library for ``|x| <= REDUCE_MAX``; larger
+(Sun Microsystems, 1993), within 2 ulp of the C library for ``|x| <= REDUCE_MAX`` (tested); larger
 arguments (and NaN) are left to the caller's scalar fix-up (:func:`needs_libm`).
 """
 
@@ -72,7 +72,7 @@ def needs_libm(x):
 
 @inline
 def sincos(x):
-    """``(sin x, cos x)`` for ``|x| <= REDUCE_MAX``, branch-free (selects only), within 1 ulp of libm.
+    """``(sin x, cos x)`` for ``|x| <= REDUCE_MAX``, branch-free (selects only), within 2 ulp of libm.
 
     ``x = q pi/2 + r``, ``|r| <= pi/4``; the quadrant ``q mod 4`` picks ``(+-sin r, +-cos r)``.
     Outside the range the result is meaningless (the argument is clamped to 0): callers test
