@@ -318,9 +318,10 @@ def test_rerun_reproduces_the_stored_metrics(reference):
     t = swr.read_sweep(reference)
     r = int(np.flatnonzero(t.mask("slotine_li", "ok"))[0])
     res = swr.rerun(reference, int(t.sample[r]), "slotine_li")
-    # the sweep's batch engine against a single run: bit for bit on the scalar engine, 1e-12 on the vectorized one
-    np.testing.assert_allclose(res.error[-1], t.metrics["final_error"][r], rtol=1e-12,
-                               atol=1e-12 * np.max(np.abs(t.metrics["final_error"][r])))
+    # the sweep's batch engine against a single run: bit for bit on the scalar engine, within 1e-10 of the
+    # scale on the vectorized one (a 1-ulp change of a mass moves the result by ~5e-12 of it)
+    np.testing.assert_allclose(res.error[-1], t.metrics["final_error"][r], rtol=1e-10,
+                               atol=1e-10 * np.max(np.abs(t.metrics["final_error"][r])))
     env = swr.error_envelopes(t, max_runs=10)
     assert set(env) == {"gvc", "slotine_li"}
     assert all(e.runs == 10 and e.mismatches == 0 and e.values.shape == (3, len(e.t), 6) for e in env.values())

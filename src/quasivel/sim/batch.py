@@ -176,8 +176,9 @@ def simulate_batch(
         ``"soa"``: the vectorized kernel (:mod:`quasivel.sim._kernel_soa`, W runs per SIMD block),
         which covers the law (28) without the real-vehicle features (a ConfigError elsewhere);
         ``"scalar"``: one run at a time per thread; ``"auto"`` (default, or
-        ``$QUASIVEL_BATCH_ENGINE``): the vectorized kernel where it applies. The two agree within
-        1e-12 relative (``tests/test_batch_soa.py``).
+        ``$QUASIVEL_BATCH_ENGINE``): the vectorized kernel where it applies. The scalar engine
+        equals the single run to the bit; the vectorized one (its own sin/cos, no reassociation)
+        within about 1e-11 of each quantity's scale (``tests/test_batch_soa.py``).
 
 
     Raises
