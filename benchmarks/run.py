@@ -380,19 +380,36 @@ def _batch_vs_single(sc, plants, n_seq, reps, engine):
     return len(plants) * steps / t_b, n_seq * steps / t_s, dev, t_b
 
 
+_HWM = """
+import atexit, sys
+def _hwm(path):  # the peak resident memory of this process (kB), written when it exits
+    with open("/proc/self/status") as f:
+        open(path, "w").write(next(line.split()[1] for line in f if line.startswith("VmHWM:")))
+atexit.register(_hwm, sys.argv.pop())
+from quasivel.cli import main
+sys.argv[0] = "quasivel"
+main()
+"""
+
+
 def _sweep_run(engine, samples):
-    """Wall time (s) and peak RSS (MB) of ``quasivel sweep case2 --samples N --dt 0.01`` in a new process."""
+    """Wall time (s) and peak memory (MB, VmHWM of the process itself) of
+    ``quasivel sweep case2 --samples N --dt 0.01`` in a new process.
+
+    VmHWM, not the ``wait4`` rusage: Linux keeps a process's maxrss across ``execve``, so the child of
+    this (large) benchmark process would report this process's size.
+    """
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, QUASIVEL_BATCH_ENGINE=engine)
-        cmd = [str(Path(PY).with_name("quasivel")), "sweep", "case2", "--samples", str(samples), "--seed", "1",
-               "--dt", "0.01", "--out", str(Path(tmp) / "s.sqlite")]
+        hwm = Path(tmp) / "hwm"
+        cmd = [PY, "-c", _HWM, "sweep", "case2", "--samples", str(samples), "--seed", "1", "--dt", "0.01",
+               "--out", str(Path(tmp) / "s.sqlite"), str(hwm)]
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        _, status, ru = os.wait4(proc.pid, 0)
+        proc = subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         wall = time.perf_counter() - t0
-        if os.waitstatus_to_exitcode(status) != 0:
-            raise RuntimeError(f"{' '.join(cmd)} failed: {proc.stderr.read().decode()[-2000:]}")
-        return wall, ru.ru_maxrss / 1024.0
+        if proc.returncode != 0:
+            raise RuntimeError(f"quasivel sweep failed ({engine}): {proc.stderr.decode()[-2000:]}")
+        return wall, int(hwm.read_text()) / 1024.0
 
 
 def bench_soa(quick):
@@ -400,8 +417,7 @@ def bench_soa(quick):
     import soa
 
     B = 200 if quick else 1000
-    sc = qv.load_scenario("case3")
-    plants = soa.perturbed_case3(B)
+    sc, plants = soa.perturbed_case3(B)
     n_seq, reps = (20, 1) if quick else (100, 3)
     sc.options.update(dt=0.01, t_final=60.0)
     r1, s1, d1, t1 = _batch_vs_single(sc, plants, n_seq, reps, "auto")
