@@ -221,9 +221,9 @@ def test_plain_entry_equals_the_entry_with_features(case, monkeypatch):
         assert full == plain, f"{case}/{name}: the plain entry differs from the entry with features"
     sc = qv.load_scenario(FEATURES_OFF / f"{case}.toml")
     plants = [sc.plant.scaled(added_mass=f, linear_damping=2.0 - f) for f in (0.9, 1.0, 1.1)]
-    batch = qv.simulate_batch(sc, plants, t_final=2.0, dt=0.01)
+    batch = qv.simulate_batch(sc, plants, t_final=2.0, dt=0.01, engine="scalar")  # the scalar batch's entries
     monkeypatch.setattr(_kernel, "BATCH_PLAIN", _kernel.BATCH)
-    full = qv.simulate_batch(sc, plants, t_final=2.0, dt=0.01)
+    full = qv.simulate_batch(sc, plants, t_final=2.0, dt=0.01, engine="scalar")
     np.testing.assert_array_equal(batch.final_state, full.final_state)
     for key in batch.metrics:
         np.testing.assert_array_equal(batch.metrics[key], full.metrics[key], err_msg=key)
