@@ -19,7 +19,6 @@ Run: ``.venv/bin/python benchmarks/soa.py [--quick]``.
 
 from __future__ import annotations
 
-import inspect
 import os
 import re
 import sys
@@ -34,7 +33,7 @@ from quasivel.sim._kernel_soa_math import LANES, W
 
 QUICK = "--quick" in sys.argv
 #: simulate_batch on the scalar kernel, whose packed arguments are recorded
-_SCALAR = {"engine": "scalar"} if "engine" in inspect.signature(qv.simulate_batch).parameters else {}
+_SCALAR = {"engine": "scalar"}  # the scalar engine's entries are the ones recorded
 
 
 def perturbed_case3(B, seed=0, ulp=0):
@@ -50,7 +49,7 @@ def perturbed_case3(B, seed=0, ulp=0):
 def packed_batch(sc, plants, **kw):
     """The arguments ``simulate_batch`` passes to the scalar batch entry (that entry is not run)."""
     cap = {}
-    tables = [d for d in (_kernel.BATCH, getattr(_kernel, "BATCH_PLAIN", None)) if d is not None]
+    tables = [_kernel.BATCH, _kernel.BATCH_PLAIN]
     saved = [dict(d) for d in tables]
 
     def recorder(k, v):

@@ -10,7 +10,6 @@ block width), some of them stopped in the middle of a block by tightened stoppin
 
 from __future__ import annotations
 
-import inspect
 import math
 
 import numpy as np
@@ -24,7 +23,7 @@ from quasivel.sim._kernel_soa_math import REDUCE_MAX, W, needs_libm, sincos
 
 RTOL = 1e-12
 #: simulate_batch on the scalar kernel, whose packed arguments are recorded
-_SCALAR = {"engine": "scalar"} if "engine" in inspect.signature(qv.simulate_batch).parameters else {}
+_SCALAR = {"engine": "scalar"}  # the scalar engine's entries are the ones recorded
 
 
 def _perturbed(sc, B, seed=0):
@@ -37,7 +36,7 @@ def _perturbed(sc, B, seed=0):
 def _packed(scenario, plants, **kw):
     """The arguments simulate_batch hands to the scalar batch entry, and that entry (not run here)."""
     cap = {}
-    tables = [d for d in (_kernel.BATCH, getattr(_kernel, "BATCH_PLAIN", None)) if d is not None]
+    tables = [_kernel.BATCH, _kernel.BATCH_PLAIN]
     saved = [dict(d) for d in tables]
 
     def recorder(k, v):
