@@ -377,7 +377,9 @@ def test_sweep_around_the_model_draws_around_the_controllers_model(tmp_path):
                                    t_final=2.0)
     rerun = swr.rerun(model.path, 0)
     np.testing.assert_allclose(rerun.nu, want.nu, rtol=1e-12, atol=1e-12)
-    np.testing.assert_array_equal(rerun.error[-1], tm.metrics["final_error"][0])
+    # the sweep's vectorized batch against a single run: within 1e-11 of the scale (bit for bit on the scalar engine)
+    stored = tm.metrics["final_error"][0]
+    np.testing.assert_allclose(rerun.error[-1], stored, rtol=1e-11, atol=1e-11 * np.max(np.abs(stored)))
     # the box in a scenario's [uncertainty] table, and --around on the command line
     r = _cli("sweep", "case2", "--samples", "2", "--seed", "4", "--uncertainty",
              "mass=0.1", "--around", "model", "--dt", "0.05", "--t-final", "2",

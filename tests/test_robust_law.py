@@ -187,7 +187,7 @@ def test_realtime_and_batch_carry_beta():
         np.testing.assert_allclose(rt(np.concatenate([eta, nu, z]), nd, ndd), c(eta, nu, z, nd, ndd).tau,
                                    rtol=1e-12, atol=1e-9)
     r = qv.simulate_closed_loop(SC3.plant, c, SC3.reference, t_final=10.0, dt=1e-2)
-    b = qv.simulate_batch(SC3, [SC3.plant], controllers=[c], t_final=10.0, dt=1e-2)
+    b = qv.simulate_batch(SC3, [SC3.plant], controllers=[c], t_final=10.0, dt=1e-2, engine="scalar")  # to the bit
     np.testing.assert_array_equal(b.final_state[0], np.concatenate([r.eta[-1], r.nu[-1], r.z[-1]]))
 
 
