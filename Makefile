@@ -32,9 +32,11 @@ venv: $(VENV)/.installed
 paper: $(VENV)/.installed
 	$(BIN)/quasivel paper --out $(OUT)
 
+# One pytest worker per core (pytest-xdist), each test file on one worker: a cold run is mostly
+# numba compiling the kernel's entry points, one core each.
 test: $(VENV)/.installed-test
 	bash scripts/install_browser.sh
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 # The documentation site into docs/_build/html: any Sphinx warning fails it (-W, nitpicky -n),
 # the tutorial notebooks are executed (docs/conf.py).

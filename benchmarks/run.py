@@ -427,6 +427,7 @@ def bench_soa(quick):
     plants2 = [bl.plant.scaled(added_mass=rng.uniform(0.8, 1.2), linear_damping=rng.uniform(0.8, 1.2),
                                quadratic_damping=rng.uniform(0.8, 1.2)) for _ in range(B)]
     r2, s2, d2, t2 = _batch_vs_single(bl, plants2, n_seq // 2, reps, "auto")
+    r2s, _, d2s, t2s = _batch_vs_single(bl, plants2, 5, 1, "scalar")
     share = None
     try:
         share = soa.packed_share(soa.hot_loop_asm())
@@ -440,9 +441,10 @@ def bench_soa(quick):
         f"(qv.simulate, 1 core) {s1:,.0f}; ratio {r1 / s1:.1f} x (target >= 6, aim 10); the scalar batch engine "
         f"{r1s:,.0f} ({r1s / s1:.1f} x, {t1s:.2f} s)",
         f"2. bluerov2_current x {B} (current, 8-thruster QP allocation, lag, DVL noise, 10 Hz discrete law): "
-        f"{r2:12,.0f} vehicle-steps/s ({t2:.2f} s); one by one {s2:,.0f}; ratio {r2 / s2:.1f} x (target >= 4)",
+        f"{r2:12,.0f} vehicle-steps/s ({t2:.2f} s); one by one {s2:,.0f}; ratio {r2 / s2:.1f} x (target >= 4); "
+        f"the scalar batch engine {r2s:,.0f} ({r2s / s2:.1f} x, {t2s:.2f} s)",
         f"3. largest relative difference of a run's final state against its single run: case3 {d1:.2g} "
-        f"(scalar engine {d1s:.2g}), bluerov2_current {d2:.2g} (target <= 1e-12)",
+        f"(scalar engine {d1s:.2g}), bluerov2_current {d2:.2g} (scalar engine {d2s:.2g}) (target <= 1e-12)",
         "4. single run: " + (f"{t9['ms_off']:.1f} ms vs the 0.2 kernel's {t9['baseline_ms']:.1f} ms "
                              f"(ratio {t9['ratio']:.3f}, benchmark 9 of this run)" if t9 else
                              "see benchmark 9 (run with --only 9,10)"),
@@ -452,7 +454,7 @@ def bench_soa(quick):
     ]
     report(10, "vectorized (structure-of-arrays) batch: the five targets of issue 10", lines,
            ratio_case3=r1 / s1, rate_case3=r1, baseline_case3=s1, ratio_scalar_engine=r1s / s1,
-           ratio_bluerov2=r2 / s2, rate_bluerov2=r2, max_rel_diff_case3=d1, max_rel_diff_bluerov2=d2,
+           ratio_bluerov2=r2 / s2, rate_bluerov2=r2, ratio_bluerov2_scalar_engine=r2s / s2, max_rel_diff_case3=d1, max_rel_diff_bluerov2=d2,
            sweep_scalar_s=w_old, sweep_scalar_mb=m_old, sweep_soa_s=w_new, sweep_soa_mb=m_new, packed=share)
 
 

@@ -28,12 +28,10 @@ import numba as nb
 import numpy as np
 
 import quasivel as qv
-from quasivel.sim import _kernel, _kernel_soa
+from quasivel.sim import _kernel, _kernel_soa, batch
 from quasivel.sim._kernel_soa_math import LANES, W
 
 QUICK = "--quick" in sys.argv
-#: simulate_batch on the scalar kernel, whose packed arguments are recorded
-_SCALAR = {"engine": "scalar"}  # the scalar engine's entries are the ones recorded
 
 
 def perturbed_case3(B, seed=0, ulp=0):
@@ -47,40 +45,15 @@ def perturbed_case3(B, seed=0, ulp=0):
 
 
 def packed_batch(sc, plants, **kw):
-    """The arguments ``simulate_batch`` passes to the scalar batch entry (that entry is not run)."""
-    cap = {}
-    tables = [_kernel.BATCH, _kernel.BATCH_PLAIN]
-    saved = [dict(d) for d in tables]
-
-    def recorder(k, v):
-        def rec(*args):
-            cap["v"], cap["k"] = v, k
-            cap["args"] = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
-        return rec
-
-    for k, d in enumerate(tables):
-        for v in d:
-            d[v] = recorder(k, v)
-    try:
-        qv.simulate_batch(sc, plants, **_SCALAR, **kw)
-    finally:
-        for d, s in zip(tables, saved):
-            d.update(s)
-    return cap["v"], cap["args"], saved[cap["k"]]
+    """The batch as ``simulate_batch`` packs it for the kernels (:func:`quasivel.sim.batch.pack_batch`)."""
+    return batch.pack_batch(sc, plants, **kw)
 
 
-def run_scalar(entry, v, args):
-    X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO = \
-        [a.copy() if isinstance(a, np.ndarray) else a for a in args]
-    entry[v](X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO)
-    return X, MT, status, steps, INFO
-
-
-def run_soa(v, args):
-    X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO = \
-        [a.copy() if isinstance(a, np.ndarray) else a for a in args]
-    _kernel_soa.run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ref, MT, status, steps, LIM, INFO, v, flags)
-    return X, MT, status, steps, INFO
+def run_engine(pb, engine):
+    """Run a copy of the packed batch on ``engine``: (final states, metrics, statuses, steps, info)."""
+    pb = pb._replace(**{f: getattr(pb, f).copy() for f in ("X", "MT", "status", "steps", "INFO")})
+    batch.run_packed(pb, engine)
+    return pb.X, pb.MT, pb.status, pb.steps, pb.INFO
 
 
 def median_time(fn, reps):
@@ -148,12 +121,16 @@ def packed_share(asm: str) -> dict:
 
 def hot_loop_asm() -> str:
     """Assembly of one group's advance (the parallel entry's body), compiled here without the cache."""
-    from quasivel.sim._kernel_soa import SOA_FLAGS, _advance_group, slp_vectorize
+    from quasivel.sim._kernel_soa import SOA_FLAGS, Features, _advance_group, slp_vectorize
 
     @nb.njit(cache=False, **SOA_FLAGS)
     def probe(S, T, i0, i1, n_steps, t0, dt, hold, Xo, MTo, status, steps, INFO):
-        _advance_group(S, T, i0, i1, n_steps, t0, dt, hold, False, False, 0, Xo, MTo, status, steps, INFO,
-                       _kernel.E6, 6, 6)
+        z1, z2 = np.zeros((1, 0)), np.zeros((1, 6, 0))
+        act = _kernel.Act(z2, z1, z1, z1, z1, z1, 0)
+        fx = Features(False, 0, False, 1)
+        _advance_group(S, T, np.empty(0), i0, i1, n_steps, t0, dt, hold, False, False, 0, fx, act,
+                       np.zeros((1, 0, 12)), np.empty(6), np.empty(0), Xo, MTo, status, steps, INFO, 0, _kernel.E6, 6,
+                       6)
 
     sig = (nb.float64[::1], nb.float64[:, ::1], nb.int64, nb.int64, nb.int64, nb.float64, nb.float64, nb.int64,
            nb.float64[:, ::1], nb.float64[:, ::1], nb.int64[::1], nb.int64[::1], nb.float64[:, ::1])
@@ -180,26 +157,25 @@ def main():
     n_seq = 20 if QUICK else 100
     dt, T = 0.01, 60.0
     sc, plants = perturbed_case3(B)
-    v, args, scalar_entry = packed_batch(sc, plants, dt=dt, t_final=T)  # the entry simulate_batch calls
-    X, t0, dt_, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref = args[:13]
-    assert _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, flags)
-    run_soa(v, args)  # compile / load
-    run_scalar(scalar_entry, v, args)
+    pb = packed_batch(sc, plants, dt=dt, t_final=T)
+    n_steps, hold = pb.n_steps, pb.hold
+    assert _kernel_soa.soa_supported(pb.v, pb.C, pb.P, pb.LX, pb.ENV, pb.ACT, pb.SENS, pb.flags)
+    run_engine(pb, "soa")  # compile / load
+    run_engine(pb, "scalar")
     reps = 2 if QUICK else 3
-    t_soa = median_time(lambda: run_soa(v, args), reps)
-    t_bat = median_time(lambda: run_scalar(scalar_entry, v, args), reps)
+    t_soa = median_time(lambda: run_engine(pb, "soa"), reps)
+    t_bat = median_time(lambda: run_engine(pb, "scalar"), reps)
     qv.simulate(plants[0], sc.controller, sc.reference, dt=dt, t_final=0.1)
     seq = []
     t_seq = median_time(lambda: seq.append([qv.simulate(p, sc.controller, sc.reference, dt=dt, t_final=T)
                                             for p in plants[:n_seq]]), 1 if QUICK else 3)
     steps_all = B * n_steps
     r_soa, r_bat, r_seq = steps_all / t_soa, steps_all / t_bat, n_seq * n_steps / t_seq
-    Xs, MTs, sts, sps, _ = run_soa(v, args)
-    Xb, MTb, stb, spb, _ = run_scalar(scalar_entry, v, args)
+    Xs, MTs, sts, sps, _ = run_engine(pb, "soa")
+    Xb, MTb, stb, spb, _ = run_engine(pb, "scalar")
     one = np.array([np.concatenate([r.eta[-1], r.nu[-1], r.z[-1]]) for r in seq[-1]])
     _, plants_ulp = perturbed_case3(B, ulp=1)
-    _, args_ulp, _ = packed_batch(sc, plants_ulp, dt=dt, t_final=T)
-    Xu, MTu, _, _, _ = run_scalar(scalar_entry, v, args_ulp)
+    Xu, MTu, _, _, _ = run_engine(packed_batch(sc, plants_ulp, dt=dt, t_final=T), "scalar")
     ok = (sts == 0) & (stb == 0)
     print(f"SoA batch kernel: {B} perturbed case3 runs, dt = 10 ms, 60 s ({steps_all / 1e6:.1f} M run-steps), "
           f"{os.cpu_count()} cores, block W = {W} runs ({LANES} doubles per vector x {W // LANES}), "

@@ -10,20 +10,19 @@ block width), some of them stopped in the middle of a block by tightened stoppin
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 import quasivel as qv
-from quasivel.sim import _kernel, _kernel_soa
+from quasivel.sim import _kernel, _kernel_soa, batch
 from quasivel.sim._kernel_metrics import AXIS_METRICS, metrics_size
 from quasivel.sim._kernel_soa_blocks import _NA, check_layout
 from quasivel.sim._kernel_soa_math import REDUCE_MAX, W, needs_libm, sincos
 
 RTOL = 1e-12
-#: simulate_batch on the scalar kernel, whose packed arguments are recorded
-_SCALAR = {"engine": "scalar"}  # the scalar engine's entries are the ones recorded
 
 
 def _perturbed(sc, B, seed=0):
@@ -34,43 +33,23 @@ def _perturbed(sc, B, seed=0):
 
 
 def _packed(scenario, plants, **kw):
-    """The arguments simulate_batch hands to the scalar batch entry, and that entry (not run here)."""
-    cap = {}
-    tables = [_kernel.BATCH, _kernel.BATCH_PLAIN]
-    saved = [dict(d) for d in tables]
-
-    def recorder(k, v):
-        def rec(*args):
-            cap["v"], cap["k"] = v, k
-            cap["args"] = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
-        return rec
-
-    for k, d in enumerate(tables):
-        for v in d:
-            d[v] = recorder(k, v)
-    try:
-        qv.simulate_batch(scenario, plants, **_SCALAR, **kw)
-    finally:
-        for d, s in zip(tables, saved):
-            d.update(s)
-    return cap["v"], cap["args"], saved[cap["k"]][cap["v"]]
+    """The batch as simulate_batch packs it for the kernels (not run)."""
+    return batch.pack_batch(scenario, plants, **kw)
 
 
-def _copy(args):
-    return [a.copy() if isinstance(a, np.ndarray) else a for a in args]
+def _run(pb, engine):
+    """Run a copy of the packed batch on one engine: its final states, metrics, statuses, steps and info."""
+    pb = pb._replace(**{f: getattr(pb, f).copy() for f in ("X", "MT", "status", "steps", "INFO")})
+    assert batch.run_packed(pb, engine) == (engine == "soa")
+    return pb.X, pb.MT, pb.status, pb.steps, pb.INFO
 
 
-def _scalar(entry, args):
-    a = _copy(args)
-    entry(*a)
-    X, MT, status, steps, INFO = a[0], a[13], a[14], a[15], a[18]
-    return X, MT, status, steps, INFO
+def _scalar(pb):
+    return _run(pb, "scalar")
 
 
-def _soa(v, args):
-    X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO = _copy(args)
-    _kernel_soa.run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ref, MT, status, steps, LIM, INFO, v, flags)
-    return X, MT, status, steps, INFO
+def _soa(pb):
+    return _run(pb, "soa")
 
 
 def _close(a, b, rtol=RTOL):
@@ -119,25 +98,32 @@ def test_group_layout_matches_the_metrics_layout():
 
 def test_soa_supported_refuses_what_it_does_not_do(case3):
     sc, plants = case3
-    v, args, _ = _packed(sc, plants[:2], dt=0.01, t_final=0.1)
-    X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags = args[:12]
+    pb = _packed(sc, plants[:2], dt=0.01, t_final=0.1)
+    X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, LIM, INFO, v = pb[:19]
     assert _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, flags)
     assert not _kernel_soa.soa_supported(_kernel.Q6, C, P, LX, ENV, ACT, SENS, flags)
     kind = _kernel.law_layout.py_func(6)[5]
     C2 = C.copy()
     C2[1, kind] = _kernel.PID
     assert not _kernel_soa.soa_supported(v, C2, P, LX, ENV, ACT, SENS, flags)
-    assert not _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, np.array([0, 1]))
-    bad_env = _kernel.Env(np.zeros((2, 3)), np.zeros((2, 3, 3)))
-    assert not _kernel_soa.soa_supported(v, C, P, LX, bad_env, ACT, SENS, flags)
+    assert not _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, np.array([0, 1]))  # the feed-forward
+    current = _kernel.Env(np.zeros((2, 3)), np.zeros((2, 3, 3)))
+    assert _kernel_soa.soa_supported(v, C, P, LX, current, ACT, SENS, flags)  # a current in 6 DOF
+    many = ACT._replace(T=np.zeros((2, 6, _kernel_soa.KMAX + 1)))
+    assert not _kernel_soa.soa_supported(v, C, P, LX, ENV, many, SENS, flags)
+    h3 = _packed(None, [qv.load_vehicle("hovercraft")] * 2, controllers=[qv.load_scenario("hovercraft").controller] * 2,
+                 reference=qv.load_scenario("hovercraft").reference, dt=0.01, t_final=0.1)
+    assert _kernel_soa.soa_supported(h3.v, h3.C, h3.P, h3.LX, h3.ENV, h3.ACT, h3.SENS, h3.flags)
+    h3_current = _kernel.Env(np.zeros((2, 3)), np.zeros((2, 3, 3)))
+    assert not _kernel_soa.soa_supported(h3.v, h3.C, h3.P, h3.LX, h3_current, h3.ACT, h3.SENS, h3.flags)
 
 
 # ----------------------------------------------------------------------------- E6 against the scalar kernel
 def test_e6_equals_the_scalar_batch_with_stops_inside_a_block(case3):
     sc, plants = case3
-    v, args, entry = _packed(sc, plants, dt=0.01, t_final=12.0)
-    assert v == _kernel.E6
-    LIM = args[17]
+    pb = _packed(sc, plants, dt=0.01, t_final=12.0)
+    assert pb.v == _kernel.E6
+    LIM = pb.LIM
     m, n = 18, 6
     # run 1: |x| bound 3 m (BOUND at ~1.5 s); run 2: a tau_cmd[2] bound (at a control tick, from the
     # first step); run 4: a pitch bound of 1e-4 rad on the state (BOUND on eta[4]); run 6: cos_min so
@@ -147,8 +133,8 @@ def test_e6_equals_the_scalar_batch_with_stops_inside_a_block(case3):
     LIM[4, 4] = 1e-4
     LIM[6, m + n] = math.cos(2e-5)
     LIM[9, 0] = 10.0
-    X, MT, status, steps, INFO = _soa(v, args)
-    Xb, MTb, stb, spb, INFOb = _scalar(entry, args)
+    X, MT, status, steps, INFO = _soa(pb)
+    Xb, MTb, stb, spb, INFOb = _scalar(pb)
     assert np.array_equal(status, stb) and np.array_equal(steps, spb)
     assert np.array_equal(INFO[:, 0], INFOb[:, 0])
     stopped = np.flatnonzero(stb != _kernel.OK)
@@ -165,8 +151,8 @@ def test_e6_equals_the_scalar_batch_with_stops_inside_a_block(case3):
 
 def test_e6_runs_equal_single_runs(case3):
     sc, plants = case3
-    v, args, _ = _packed(sc, plants, dt=0.01, t_final=20.0)
-    X, MT, status, steps, INFO = _soa(v, args)
+    pb = _packed(sc, plants, dt=0.01, t_final=20.0)
+    X, MT, status, steps, INFO = _soa(pb)
     assert np.all(status == _kernel.OK) and np.all(steps == 2000)
     one = []
     for p in plants:
@@ -177,8 +163,8 @@ def test_e6_runs_equal_single_runs(case3):
 
 def test_e6_batch_of_one_and_zero_steps(case3):
     sc, plants = case3
-    v, args, entry = _packed(sc, plants[:1], dt=0.01, t_final=0.01)
-    for got, want in zip(_soa(v, args), _scalar(entry, args)):
+    pb = _packed(sc, plants[:1], dt=0.01, t_final=0.01)
+    for got, want in zip(_soa(pb), _scalar(pb)):
         _close(np.atleast_2d(got), np.atleast_2d(want))
 
 
@@ -187,12 +173,12 @@ def test_h3_equals_the_scalar_batch():
     sc = qv.load_scenario("hovercraft")
     rng = np.random.default_rng(5)
     plants = [sc.plant.scaled(mass=f, linear_damping=rng.uniform(0.7, 1.3)) for f in rng.uniform(0.8, 1.2, 11)]
-    v, args, entry = _packed(None, plants, controllers=[sc.controller] * 11, reference=sc.reference, dt=0.01,
+    pb = _packed(None, plants, controllers=[sc.controller] * 11, reference=sc.reference, dt=0.01,
                              t_final=15.0)
-    assert v == _kernel.H3
-    args[17][3, 1] = 0.02  # run 3 stops on |y|
-    X, MT, status, steps, INFO = _soa(v, args)
-    Xb, MTb, stb, spb, INFOb = _scalar(entry, args)
+    assert pb.v == _kernel.H3
+    pb.LIM[3, 1] = 0.02  # run 3 stops on |y|
+    X, MT, status, steps, INFO = _soa(pb)
+    Xb, MTb, stb, spb, INFOb = _scalar(pb)
     assert np.array_equal(status, stb) and np.array_equal(steps, spb) and stb[3] == _kernel.BOUND
     ok = stb == _kernel.OK
     _close(X, Xb)
@@ -204,10 +190,37 @@ def test_v3_equals_the_scalar_batch():
     rng = np.random.default_rng(6)
     plants = [sc.plant.scaled(mass=f, buoyancy=f, linear_damping=rng.uniform(0.7, 1.3))
               for f in rng.uniform(0.9, 1.1, 9)]
-    v, args, entry = _packed(sc, plants, dt=0.01, t_final=10.0)
-    assert v == _kernel.V3
-    X, MT, status, steps, INFO = _soa(v, args)
-    Xb, MTb, stb, spb, INFOb = _scalar(entry, args)
+    pb = _packed(sc, plants, dt=0.01, t_final=10.0)
+    assert pb.v == _kernel.V3
+    X, MT, status, steps, INFO = _soa(pb)
+    Xb, MTb, stb, spb, INFOb = _scalar(pb)
     assert np.array_equal(status, stb) and np.array_equal(steps, spb)
     _close(X, Xb)
     _close(MT[stb == 0], MTb[stb == 0])
+
+
+# ----------------------------------------------------------------------------- the real-vehicle features
+def test_e6_with_current_thrusters_and_sensors_equals_the_scalar_batch():
+    """bluerov2_current: a varying current, eight thrusters (QP allocation, lag), noisy delayed
+    measurements and the 10 Hz discrete controller, each run with its own current and noise."""
+    sc = qv.load_scenario("bluerov2_current")
+    rng = np.random.default_rng(7)
+    B = 11
+    plants = [sc.plant.scaled(mass=f, added_mass=rng.uniform(0.8, 1.2), linear_damping=rng.uniform(0.7, 1.3))
+              for f in rng.uniform(0.9, 1.1, B)]
+    envs = [dataclasses.replace(sc.options["environment"], mu=0.2, sigma=0.05, seed=i) for i in range(B)]
+    sens = [dataclasses.replace(sc.options["sensors"], seed=10 + i, delay=0.01 * (i % 3)) for i in range(B)]
+    pb = _packed(sc, plants, t_final=12.0, environments=envs, sensors=sens)
+    assert pb.v == _kernel.E6 and pb.ACT.T.shape[-1] == 8 and pb.ENV.times.shape[-1] > 1
+    assert len(set(pb.SENS.delay)) == 3
+    pb.LIM[4, 0] = 1.0  # run 4 stops on |x| (in the middle of a block)
+    X, MT, status, steps, INFO = _soa(pb)
+    Xb, MTb, stb, spb, INFOb = _scalar(pb)
+    assert np.array_equal(status, stb) and np.array_equal(steps, spb) and np.array_equal(INFO[:, 0], INFOb[:, 0])
+    assert stb[4] == _kernel.BOUND and 0 < spb[4] < 1200 and np.sum(stb == _kernel.OK) == B - 1
+    ok = stb == _kernel.OK
+    _close(X, Xb)
+    _close(MT[ok], MTb[ok])
+    # and the features matter: without the current or the noise the runs end elsewhere
+    still = _soa(_packed(sc, plants, t_final=12.0, sensors=sens, environments=[None] * B))
+    assert np.max(np.abs(still[0][ok] - X[ok])) > 1e-2

@@ -22,18 +22,23 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+from collections import namedtuple
 
 import numba as nb
 import numpy as np
 
 from ._kernel_blocks import BLOCK, fill_table
+from ._structures import features_on
 from ._kernel_law import LAW28, law_layout
 from ._kernel_metrics import LAST, finish_metrics
 from ._kernel_plant import E6, H3, V3
-from ._kernel_soa_blocks import accumulate, derivatives, group_layout, law28
+from ._kernel_soa_blocks import accumulate, derivatives, group_layout, law28, rhs_still
+from ._kernel_soa_features import (CT_ROWS, KMAX, allocate_lanes, feature_layout, fill_current_lanes,
+                                   measure_lanes, pack_features, record_lanes, rhs_current, ring_length,
+                                   thrust_lanes)
 from ._kernel_soa_math import W, ix, needs_libm, sincos
 
-__all__ = ["W", "run_batch_soa", "soa_supported", "SOA", "slp_vectorize"]
+__all__ = ["W", "run_batch_soa", "soa_supported", "SOA", "SOA_FEAT", "slp_vectorize"]
 
 OK, NONFINITE, SINGULAR, BOUND = 0, 1, 2, 3
 
@@ -67,6 +72,9 @@ def slp_vectorize():
             os.environ["NUMBA_SLP_VECTORIZE"] = env
         config.reload_config()
 _pjit = nb.njit(cache=True, parallel=True, **SOA_FLAGS)
+
+#: Which real-vehicle features a batch of B runs has: a current, k thrusters (0: none), sensors.
+Features = namedtuple("Features", "current k sensors B")
 
 
 @_inl
@@ -127,20 +135,31 @@ def _stop(S, w, b, code, step, q, val, XO, X0, X, XN, TAU, MT, m, n, ms, Xo, MTo
 
 
 @_inl
-def _advance_group(S, T, i0, i1, n_steps, t0, dt, hold, robust, discrete, b0, Xo, MTo, status, steps, INFO, v, n,
-                   ne):
+def _advance_group(S, T, CTW, i0, i1, n_steps, t0, dt, hold, robust, discrete, b0, fx, ACT, NOISE, tau_s, f_s, Xo, MTo,
+                   status, steps, INFO, feat, v, n, ne):
     """Advance the W runs of one group (array ``S``) over steps [i0, i1) of the reference table ``T``.
 
-    The scalar kernel's step (:func:`quasivel.sim._kernel.advance`) lane by lane: the law at a
-    control tick and its bound, the sample, the discrete integrator, RK4 with tau held, the
-    bounds and the pitch singularity at the step's end. A lane that stops is reported and masked.
+    The scalar kernel's step (:func:`quasivel.sim._kernel.advance`) lane by lane: the sensors'
+    record; at a control tick the measurement, the law and its bound, the allocation; the
+    thrusters; the sample, the discrete integrator, RK4 with tau held, the bounds and the pitch
+    singularity at the step's end. A lane that stops is reported and masked. ``feat`` (a
+    compile-time 0 or 1) compiles the real-vehicle features in; ``fx`` (:data:`Features`) says
+    which are on, ``CTW`` is the block's current table (:func:`fill_current_lanes`), ``ACT`` the
+    runs' thrusters, ``NOISE`` their measurement offsets (B x ticks x 2n), ``tau_s`` and ``f_s``
+    the allocation's scratch.
     """
     PM, PMI, PDL, PDQ, PH, C, LIM, X0, X, XS, XN, K, TRIG, RT, RHS, AV, WV, TAUC, TAU, LV, SX, MT, FL, SZ = \
         group_layout(n, ne)
+    Y, TAPP = feature_layout(n, ne)[6:8]
     m = ne + 2 * n
     ms = 15 * n + 3  # metrics_size(n), checked by check_layout
     h2 = 0.5 * dt
     t_end = t0 + n_steps * dt
+    current = thrusters = sensors = False
+    if feat:
+        current, thrusters, sensors = fx.current, fx.k > 0, fx.sensors
+    TU = TAPP if thrusters else TAU
+    YO = Y if sensors else X
     live = 0.0
     for w in range(W):
         live += S[ix(FL * W + w)]
@@ -152,10 +171,14 @@ def _advance_group(S, T, i0, i1, n_steps, t0, dt, hold, robust, discrete, b0, Xo
         row = 2 * (i - i0)
         t = t0 + i * dt
         _set_ref(S, T, row, RT, n)
+        if sensors:
+            record_lanes(S, i, n, ne)
         tick = i % hold == 0
         if tick:
-            _trig(S, X, TRIG, FL, v)
-            law28(S, robust, v, n, ne)
+            if sensors:
+                measure_lanes(S, i, i // hold, NOISE, b0, fx.B, n, ne)
+            _trig(S, YO, TRIG, FL, v)
+            law28(S, YO, robust, v, n, ne)
             bad = 0.0
             for w in range(W):
                 ok = 1.0
@@ -175,16 +198,20 @@ def _advance_group(S, T, i0, i1, n_steps, t0, dt, hold, robust, discrete, b0, Xo
                                       status, steps, INFO)
                                 S[ix(FL * W + w)] = 0.0
                                 break
+            if thrusters:
+                allocate_lanes(S, ACT, b0, fx.B, tau_s, f_s, n, ne)
+        if thrusters:
+            thrust_lanes(S, fx.k, n, ne)
         first = i == 0
         wgt = 0.5 * dt if (first or t >= t_end - 0.25 * dt) else dt
         last = t >= t_end - LAST - 1e-12
-        accumulate(S, t, wgt, last, first, n, ne)
+        accumulate(S, t, wgt, last, first, TU, n, ne)
         if i == n_steps:
             break
         if discrete and tick:  # z_{k+1} = z_k + h (nu_d(t_k) - nu_k)
             for j in range(n):
                 for w in range(W):
-                    S[ix((X + ne + n + j) * W + w)] += hold * dt * (S[ix((RT + j) * W + w)] - S[ix((X + ne + j) * W + w)])
+                    S[ix((X + ne + n + j) * W + w)] += hold * dt * (S[ix((RT + j) * W + w)] - S[ix((YO + ne + j) * W + w)])
         # classical RK4, tau held: stages at t (row), t + dt/2 (row + 1, twice), t + dt (row + 2)
         for w in range(W):
             S[ix((FL + 1) * W + w)] = 0.0
@@ -197,9 +224,13 @@ def _advance_group(S, T, i0, i1, n_steps, t0, dt, hold, robust, discrete, b0, Xo
                         S[ix((XS + j) * W + w)] = S[ix((X + j) * W + w)] + hs * S[ix((K + (s - 1) * m + j) * W + w)]
                 if s != 2:
                     _set_ref(S, T, row + (s + 1) // 2, RT, n)
-            if s > 0 or not tick:  # at a tick, stage 0's angles are the law's
+            if s > 0 or not tick or sensors:  # at a tick, stage 0's angles are the law's (but for a measurement)
                 _trig(S, XO, TRIG, FL, v)
-            derivatives(S, XO, K + s * m, discrete, v, n, ne)
+            if current:
+                rhs_current(S, XO, CTW, row + (s + 1) // 2, v, n, ne)
+            else:
+                rhs_still(S, XO, v, n, ne)
+            derivatives(S, XO, K + s * m, TU, discrete, v, n, ne)
         for j in range(m):
             for w in range(W):
                 S[ix((XN + j) * W + w)] = S[ix((X + j) * W + w)] + dt / 6.0 * (
@@ -269,15 +300,26 @@ def _finish_group(S, t0, dt, n_steps, b0, Xo, MTo, status, steps, n, ne):
 
 
 @_inl
-def _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, Xo, MTo, status, steps, INFO, v, n, ne):
+def _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, feat, v,
+           n, ne):
     G = WS.shape[0]
+    B = ACT.T.shape[0]
+    k = ACT.T.shape[2]
+    fx = Features(ENV.times.shape[1] > 0, k, NOISE.shape[1] > 0, B)
     T = np.empty((2 * BLOCK + 1, 2 * n))
     for i0 in range(0, n_steps + 1, BLOCK):
         i1 = min(i0 + BLOCK, n_steps)
         fill_table(t0, dt, i0, i1, ref, T, n)
         for g in nb.prange(G):
-            _advance_group(WS[g], T, i0, i1, n_steps, t0, dt, hold, robust, discrete, g * W, Xo, MTo, status, steps,
-                           INFO, v, n, ne)
+            nct = 0
+            if feat:
+                if fx.current:
+                    nct = CT_ROWS * 6 * W
+            CTW = np.empty(nct)
+            if nct > 0:
+                fill_current_lanes(t0, dt, i0, i1, ENV, g * W, B, np.empty((CT_ROWS, 6)), CTW)
+            _advance_group(WS[g], T, CTW, i0, i1, n_steps, t0, dt, hold, robust, discrete, g * W, fx, ACT, NOISE,
+                           np.empty(n), np.empty(k), Xo, MTo, status, steps, INFO, feat, v, n, ne)
         if i1 == n_steps:
             break
     for g in nb.prange(G):
@@ -288,30 +330,50 @@ _SOA_DOC = """Advance the groups of ``WS`` (G x size W, :func:`_pack`) over ``n_
 
     Writes each real run's final state, metrics, status, steps and info into row ``b`` of ``Xo``,
     ``MTo``, ``status``, ``steps``, ``INFO`` (``Xo`` etc. have at least ``G W`` rows: the padding
-    rows are scratch). ``robust``: some law has the term of (37); ``discrete``: the discrete integrator.
+    rows are scratch). ``robust``: some law has the term of (37); ``discrete``: the discrete
+    integrator; ``ENV``, ``ACT`` and ``SENS.noise`` (``NOISE``) are the batch's (B runs).
+    """
+
+_PLAIN_DOC = """
+    The real-vehicle features are compiled out: ``ENV``, ``ACT`` and ``NOISE`` must be empty.
     """
 
 
 @_pjit
-def soaE6(WS, t0, dt, n_steps, hold, ref, robust, discrete, Xo, MTo, status, steps, INFO):
-    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, Xo, MTo, status, steps, INFO, E6, 6, 6)
+def soaE6(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO):
+    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, 0, E6, 6,
+           6)
 
 
 @_pjit
-def soaH3(WS, t0, dt, n_steps, hold, ref, robust, discrete, Xo, MTo, status, steps, INFO):
-    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, Xo, MTo, status, steps, INFO, H3, 3, 3)
+def soaH3(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO):
+    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, 0, H3, 3,
+           3)
 
 
 @_pjit
-def soaV3(WS, t0, dt, n_steps, hold, ref, robust, discrete, Xo, MTo, status, steps, INFO):
-    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, Xo, MTo, status, steps, INFO, V3, 3, 3)
+def soaV3(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO):
+    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, 0, V3, 3,
+           3)
 
 
-for _v, _f in ((E6, soaE6), (H3, soaH3), (V3, soaV3)):
-    _f.__doc__ = _SOA_DOC.format(v={E6: "E6", H3: "H3", V3: "V3"}[_v])
+@_pjit
+def soaE6_feat(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO):
+    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, 1, E6, 6,
+           6)
 
-#: The SoA batch entry point of each variant it supports.
+
+#: The SoA batch entry point of each variant it supports, the real-vehicle features compiled out.
 SOA = {E6: soaE6, H3: soaH3, V3: soaV3}
+#: The same with the current, thrusters and sensors compiled in (each on where its structure is
+#: non-empty): 6 DOF with Euler angles, the form of the real vehicles (the 3-DOF forms of these
+#: features run on the scalar engine).
+SOA_FEAT = {E6: soaE6_feat}
+
+_NAMES = {E6: "E6", H3: "H3", V3: "V3"}
+for _v, _f in SOA.items():
+    _f.__doc__ = _SOA_DOC.format(v=_NAMES[_v]) + _PLAIN_DOC
+soaE6_feat.__doc__ = _SOA_DOC.format(v="E6")
 
 
 # ----------------------------------------------------------------------------- Python side
@@ -324,9 +386,10 @@ def soa_supported(v, C, P, LX, ENV=None, ACT=None, SENS=None, flags=None) -> boo
     """Whether :func:`run_batch_soa` can run this batch (else use :data:`quasivel.sim._kernel.BATCH`).
 
     It applies to the variants E6, H3 and V3, the law kind LAW28 ((13), (38), with or without the
-    robust term of (37)) in every run, no extra damping terms (plant or law), and none of the
-    real-vehicle features: no current, thrusters, sensors or current feed-forward (the discrete
-    integrator is supported).
+    robust term of (37)) in every run, no extra damping terms (plant or law) and no current
+    feed-forward; the discrete integrator everywhere, and in 6 DOF (E6) a current, at most
+    :data:`~quasivel.sim._kernel_soa_features.KMAX` thrusters (allocation and dynamics) and the
+    sensors.
 
     Parameters
     ----------
@@ -350,13 +413,13 @@ def soa_supported(v, C, P, LX, ENV=None, ACT=None, SENS=None, flags=None) -> boo
         return False
     if P.d_terms.shape[-2] != 0 or LX.d_terms.shape[-2] != 0:
         return False
-    if ENV is not None and ENV.times.shape[-1] > 0:
+    if flags is not None and int(flags[1]) != 0:
         return False
-    if ACT is not None and ACT.T.shape[-1] > 0:
+    if ENV is None or ACT is None or SENS is None:
+        return True
+    if ACT.T.shape[-1] > KMAX:
         return False
-    if SENS is not None and SENS.noise.shape[-2] > 0:
-        return False
-    return flags is None or int(flags[1]) == 0
+    return v in SOA_FEAT or not features_on(ENV, ACT, SENS, np.zeros(2, dtype=np.int64))
 
 
 def _put(WS, off, V):
@@ -366,14 +429,19 @@ def _put(WS, off, V):
     WS[:, off * W:(off + k) * W] = V.reshape(G, W, k).transpose(0, 2, 1).reshape(G, k * W)
 
 
-def _pack(X, P, C, LIM, MT, status, v):
-    """The groups' arrays ``WS`` (G x size W) of a batch, padded to G W runs with copies of the last."""
+def _pack(X, P, C, LIM, MT, status, v, ACT=None, SENS=None):
+    """The groups' arrays ``WS`` (G x size W) of a batch, padded to G W runs with copies of the last.
+
+    With ``ACT`` and ``SENS`` the arrays also hold the features' memory
+    (:func:`~quasivel.sim._kernel_soa_features.feature_layout`).
+    """
     n, ne = _dims(v)
     B = X.shape[0]
     G = (B + W - 1) // W
     pad = np.concatenate([np.arange(B), np.full(G * W - B, B - 1, dtype=np.int64)])
     lay = group_layout.py_func(n, ne)
-    WS = np.zeros((G, lay[-1] * W))
+    size = lay[-1] if ACT is None else feature_layout.py_func(n, ne)[-1] + ring_length(SENS, n, ne)
+    WS = np.zeros((G, size * W))
     PM, PMI, PDL, PDQ, PH, Cq, LIMq, X0, Xq = lay[:9]
     MTq, FL = lay[21], lay[22]
     for off, V in ((PM, P.M), (PMI, P.Minv), (PDL, P.D_lin), (PDQ, P.D_quad), (PH, P.restoring), (Cq, C),
@@ -382,13 +450,15 @@ def _pack(X, P, C, LIM, MT, status, v):
     active = np.zeros(G * W)
     active[:B] = (np.asarray(status)[:B] == OK)
     _put(WS, FL, active[:, None])
+    if ACT is not None:
+        pack_features(WS, _put, P, ACT, SENS, pad, n, ne)
     return WS
 
 
-def run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ref, MT, status, steps, LIM, INFO, v, flags=None):
+def run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, LIM, INFO, v):
     """Run B closed loops as the scalar batch :data:`quasivel.sim._kernel.BATCH` does, W per vector block.
 
-    Same packed arrays (:func:`quasivel.sim.batch.simulate_batch`) and outputs, updated in place:
+    Same packed arrays (:func:`quasivel.sim.batch.pack_batch`) and outputs, updated in place:
     ``X`` (B x m) the final (or offending) states, ``MT`` the metrics (finished for the runs that
     finished), ``status``, ``steps``, ``INFO``. Runs whose ``status`` is not OK on entry are skipped.
     Only where :func:`soa_supported` holds. Not safe to call from two threads at once (numba's
@@ -404,25 +474,29 @@ def run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ref, MT, status, steps, LI
         Steps, and steps per control period.
     P, C, LX : Plant, ndarray, LawX
         Per-run plant structures, law arrays, law extras (leading axis B).
+    ENV, ACT, SENS : Env, Act, Sens
+        The per-run current, thrusters and sensors (empty: off).
+    flags : ndarray
+        ``[discrete integrator, current feed-forward (must be 0)]``.
     ref : RefArrays
         The shared reference.
     MT, status, steps, LIM, INFO : ndarray
         Metrics (B x metrics size), statuses, step counts, stopping rules, stop info (B x 2).
     v : int
         The model variant (E6, H3, V3).
-    flags : ndarray, optional
-        ``[discrete integrator, current feed-forward (must be 0)]``.
     """
     B = X.shape[0]
-    WS = _pack(X, P, C, LIM, MT, status, v)
+    feat = features_on(ENV, ACT, SENS, np.array([0, flags[1]]))
+    WS = _pack(X, P, C, LIM, MT, status, v, *((ACT, SENS) if feat else ()))
     rows = WS.shape[0] * W
     Xo, MTo = np.zeros((rows, X.shape[1])), np.zeros((rows, MT.shape[1]))
     st, sp, info = np.zeros(rows, dtype=np.int64), np.zeros(rows, dtype=np.int64), np.zeros((rows, 2))
     Xo[:B], MTo[:B], st[:B], sp[:B], info[:B] = X, MT, status, steps, INFO
     robust = bool(np.any(np.asarray(C)[:, law_layout.py_func(_dims(v)[0])[9]] > 0.0))
-    discrete = bool(flags is not None and int(flags[0]) != 0)
-    call = (WS, float(t0), float(dt), int(n_steps), int(hold), ref, robust, discrete, Xo, MTo, st, sp, info)
-    entry = SOA[v]
+    discrete = bool(int(flags[0]) != 0)
+    call = (WS, float(t0), float(dt), int(n_steps), int(hold), ref, robust, discrete, ENV, ACT, SENS.noise, Xo, MTo,
+            st, sp, info)
+    entry = (SOA_FEAT if feat else SOA)[v]
     sig = tuple(nb.typeof(a) for a in call)
     if sig not in entry.overloads:
         with slp_vectorize():

@@ -150,9 +150,21 @@ def add_restoring_vertical(S, H, TRIG, OUT):
 
 # ----------------------------------------------------------------------------- the plant
 @inline
-def derivatives(S, XO, DO, discrete, v, n, ne):
-    """:func:`quasivel.sim._kernel_plant.derivatives_v` without a current in every lane, tau held at ``TAU``.
+def rhs_still(S, XO, v, n, ne):
+    """``RHS = C(nu) nu + D(nu) nu`` at the state ``S[XO:]`` in every lane (still water)."""
+    PM, PMI, PDL, PDQ, PH, C, LIM, X0, X, XS, XN, K, TRIG, RT, RHS, AV, WV, TAUC, TAU, LV, SX, MT, FL, SZ = \
+        group_layout(n, ne)
+    NU = XO + ne
+    coriolis(S, PM, NU, NU, RHS, AV, n, v == V3)
+    add_damping(S, PDL, PDQ, NU, NU, RHS, n)
 
+
+@inline
+def derivatives(S, XO, DO, TU, discrete, v, n, ne):
+    """:func:`quasivel.sim._kernel_plant.derivatives_v` in every lane after its model terms, tau held at ``TU``.
+
+    ``RHS`` holds the model terms (:func:`rhs_still`, or with a current
+    :func:`quasivel.sim._kernel_soa_features.rhs_current`); this adds g(eta) and writes
     ``S[DO:DO + m] = [eta_dot, nu_dot (1), z_dot (14)]`` at the state ``S[XO:]``; sin/cos of the
     attitude are read from ``TRIG`` (``[s, c]`` of phi, theta, psi; of psi for H3, theta for V3).
     Where ``|cos(theta)| < cos_min`` (E6) the stage flag ``FL + 1`` is set (dx is still written:
@@ -161,8 +173,6 @@ def derivatives(S, XO, DO, discrete, v, n, ne):
     PM, PMI, PDL, PDQ, PH, C, LIM, X0, X, XS, XN, K, TRIG, RT, RHS, AV, WV, TAUC, TAU, LV, SX, MT, FL, SZ = \
         group_layout(n, ne)
     NU = XO + ne
-    coriolis(S, PM, NU, NU, RHS, AV, n, v == V3)
-    add_damping(S, PDL, PDQ, NU, NU, RHS, n)
     if v == E6:
         add_restoring(S, PH, TRIG, RHS)
         for w in range(W):
@@ -207,7 +217,7 @@ def derivatives(S, XO, DO, discrete, v, n, ne):
         for w in range(W):
             acc = 0.0
             for j in range(n):
-                acc += S[ix((PMI + i * n + j) * W + w)] * (S[ix((TAU + j) * W + w)] - S[ix((RHS + j) * W + w)])
+                acc += S[ix((PMI + i * n + j) * W + w)] * (S[ix((TU + j) * W + w)] - S[ix((RHS + j) * W + w)])
             S[ix((DO + ne + i) * W + w)] = acc
     for i in range(n):
         for w in range(W):
@@ -216,10 +226,11 @@ def derivatives(S, XO, DO, discrete, v, n, ne):
 
 # ----------------------------------------------------------------------------- the law
 @inline
-def law28(S, robust, v, n, ne):
+def law28(S, XO, robust, v, n, ne):
     """:func:`quasivel.sim._kernel_law.law_n` for LAW28 (13)/(28) without a current feed-forward, in every lane.
 
-    Reads the state at ``X`` (Euler angles; sin/cos of the attitude from ``TRIG``) and the law array
+    Reads what the controller knows at ``XO`` (the state ``X``, or the measurement; Euler angles;
+    sin/cos of its attitude from ``TRIG``) and the law array
     at ``C``; writes ``WV = [nu_r, a_r, s]``, ``TAUC``, ``TAU`` (clipped) and ``LV`` (the L of (30)).
     With ``robust`` the robust term of (37) is added in the lanes whose law has it.
     """
@@ -227,7 +238,7 @@ def law28(S, robust, v, n, ne):
         group_layout(n, ne)
     nn = n * n
     KD, H, KI, LAM, TMAX, KIND, G1, G2, G3, ROB, BETA, PHI, UI = law_layout(n)
-    NU = X + ne
+    NU = XO + ne
     for i in range(n):
         for w in range(W):
             e = S[ix((RT + i) * W + w)] - S[ix((NU + i) * W + w)]
@@ -279,8 +290,10 @@ def law28(S, robust, v, n, ne):
 
 # ----------------------------------------------------------------------------- metrics
 @inline
-def accumulate(S, t, wgt, last, first, n, ne):
+def accumulate(S, t, wgt, last, first, TU, n, ne):
     """:func:`quasivel.sim._kernel_metrics.accumulate` in every lane (``wgt``, ``last``, ``first`` shared).
+
+    The applied force is read at ``TU`` (``TAU``, or the thrusters' ``T f``).
 
     Computes s_xi (:func:`quasivel.sim._kernel_law.sliding_xi`) into ``SX`` first.
     """
@@ -319,9 +332,9 @@ def accumulate(S, t, wgt, last, first, n, ne):
                 S[ix((MT + 12 * n + i) * W + w)] = ax if ax > old else old
         if not first:
             for w in range(W):
-                S[ix((MT + 11 * n + i) * W + w)] += abs(S[ix((TAU + i) * W + w)] - S[ix((s + 3 + i) * W + w)])
+                S[ix((MT + 11 * n + i) * W + w)] += abs(S[ix((TU + i) * W + w)] - S[ix((s + 3 + i) * W + w)])
         for w in range(W):
-            tc, tu = S[ix((TAUC + i) * W + w)], S[ix((TAU + i) * W + w)]
+            tc, tu = S[ix((TAUC + i) * W + w)], S[ix((TU + i) * W + w)]
             S[ix((s + 3 + i) * W + w)] = tu
             at, old = abs(tu), S[ix((MT + 8 * n + i) * W + w)]
             S[ix((MT + 8 * n + i) * W + w)] = at if at > old else old

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import threading
+from collections import namedtuple
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -22,7 +23,7 @@ from ..errors import ConfigError
 from .simulate import DivergenceBounds, _initial_state, _steps, plant_arrays, quantity_name
 from ..model.vehicle import Vehicle
 
-__all__ = ["BatchResult", "simulate_batch", "STATUS"]
+__all__ = ["BatchResult", "simulate_batch", "pack_batch", "run_packed", "PackedBatch", "STATUS"]
 
 #: Status names of the kernel codes: a non-finite state and one beyond its divergence bound are both "diverged".
 STATUS = {_kernel.OK: "ok", _kernel.NONFINITE: "diverged", _kernel.BOUND: "diverged", _kernel.SINGULAR: "singular"}
@@ -119,13 +120,20 @@ def _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags) -> bool:
         return False
     supported = _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, flags)
     if engine == "soa" and not supported:
-        raise ConfigError("the vectorized batch kernel covers the law (28) in 3 DOF or 6 DOF with Euler angles "
-                          "and no current, thrusters, sensors or damping terms; use engine='scalar' or 'auto'",
-                          key=source)
+        raise ConfigError("the vectorized batch kernel covers the law (28) in 3 DOF or 6 DOF with Euler angles, "
+                          "a current, sensors and at most 16 thrusters in 6 DOF only, no damping terms and no "
+                          "current feed-forward; use engine='scalar' or 'auto'", key=source)
     return supported
 
 
-def simulate_batch(
+#: A batch packed for the kernels (:func:`pack_batch`): the arguments of
+#: :data:`quasivel.sim._kernel.BATCH` (but ``chunk``) in their order, then the variant, the plane
+#: and the result's metadata.
+PackedBatch = namedtuple("PackedBatch", "X t0 dt n_steps hold P C LX ENV ACT SENS flags ref MT status steps LIM INFO "
+                                        "v plane meta")
+
+
+def pack_batch(
     scenario=None,
     plants: Sequence[Vehicle] | None = None,
     *,
@@ -136,57 +144,18 @@ def simulate_batch(
     control_period: float | None = None,
     nu0=None,
     eta0=None,
-    chunk: int = 16,
     environments=None,
     sensors=None,
-    engine: str | None = None,
-) -> BatchResult:
-    """Simulate B closed loops in parallel and return their metrics.
+) -> PackedBatch:
+    """The arrays of a batch as the kernels take them: :func:`simulate_batch`'s first half.
 
-    Thread-safe: calls from several threads are serialised by a module-level lock
-    (each call uses all of numba's threads anyway; numba's workqueue threading layer
-    would abort on concurrent parallel launches). No trajectory is logged, so memory
-    grows with B, not with the number of steps.
-
-    The scenario's real-vehicle options (``environment``, ``actuators``, ``sensors``,
-    ``integrator``, ``current_feedforward``, ``attitude``) apply to every run (``environments``
-    and ``sensors`` may give each run its own); each run equals
-    :func:`~quasivel.sim.simulate.simulate_closed_loop` of the same plant and options.
-
-    Parameters
-    ----------
-    scenario : Scenario, str or Path, optional
-        Supplies the defaults: plant, controller, reference, horizon, step, initial state.
-    plants : sequence of Vehicle, optional
-        One plant per run (default: the scenario's plant). The controllers keep their own model.
-    controllers : sequence of LawController, optional
-        One controller per run (default: the scenario's controller for every run).
-    reference : VelocityReference, optional
-        Shared by all runs (default: the scenario's).
-    t_final, dt, control_period, nu0, eta0 : optional
-        Override the scenario.
-    chunk : int
-        Runs per parallel work item; the runs of a chunk share the tabulated reference.
-    environments : sequence of Current or None, optional
-        One current per run (default: the scenario's ``environment`` for every run). Either
-        every run has a current or none has, and their tables have one length.
-    sensors : sequence of Sensors or None, optional
-        One set of sensors per run (default: the scenario's for every run); likewise all or none.
-    engine : {"auto", "soa", "scalar"}, optional
-        ``"soa"``: the vectorized kernel (:mod:`quasivel.sim._kernel_soa`, W runs per SIMD block),
-        which covers the law (28) without the real-vehicle features (a ConfigError elsewhere);
-        ``"scalar"``: one run at a time per thread; ``"auto"`` (default, or
-        ``$QUASIVEL_BATCH_ENGINE``): the vectorized kernel where it applies. The scalar engine
-        equals the single run to the bit; the vectorized one (its own sin/cos, no reassociation)
-        within about 1e-11 of each quantity's scale (``tests/test_batch_soa.py``).
-
+    The arguments are :func:`simulate_batch`'s; :func:`run_packed` runs the result in place.
+    Exposed so that tests and benchmarks can run one packed batch on both engines.
 
     Raises
     ------
     ConfigError
-        For an empty ``plants`` or ``controllers``, mismatched lengths or DOF, a bad step or
-        horizon (more than :data:`~quasivel.sim.simulate.MAX_STEPS` steps included), an initial pitch
-        at the singularity. A run that diverges is not an error: its ``status`` says so.
+        As :func:`simulate_batch`.
     """
     from .scenarios import Scenario, load_scenario
 
@@ -250,19 +219,108 @@ def simulate_batch(
     SENS = _kernel.Sens(np.stack([s.noise for s in ss]), np.array([s.delay for s in ss], dtype=np.int64))
     flags = _structures.loop_flags(opts.get("integrator", "continuous"), opts.get("current_feedforward", False),
                                    sens[0], envs[0])
-    INFO = np.zeros((B, 2))
-    MT = np.zeros((B, _kernel.metrics_size(n)))
-    status = np.zeros(B, dtype=np.int64)
-    steps = np.zeros(B, dtype=np.int64)
+    return PackedBatch(X, 0.0, dt_, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, reference.kernel_arrays(),
+                       np.zeros((B, _kernel.metrics_size(n))), np.zeros(B, dtype=np.int64),
+                       np.zeros(B, dtype=np.int64), LIM, np.zeros((B, 2)), v, plane,
+                       {"n_runs": B, "dt": opts["dt"], "t_final": opts["t_final"], "control_period": hold * opts["dt"],
+                        "scenario": getattr(scenario, "name", None)})
+
+
+def run_packed(pb: PackedBatch, engine: str | None = None, chunk: int = 16) -> bool:
+    """Run a packed batch in place (``pb.X``, ``MT``, ``status``, ``steps``, ``INFO``); True if on the vectorized kernel.
+
+    Parameters
+    ----------
+    pb : PackedBatch
+        From :func:`pack_batch`.
+    engine : {"auto", "soa", "scalar"}, optional
+        As :func:`simulate_batch`.
+    chunk : int
+        Runs per parallel work item of the scalar engine.
+    """
+    X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, LIM, INFO, v = pb[:19]
     vectorized = _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags)
     with _KERNEL_LOCK:
         if vectorized:
-            _kernel_soa.run_batch_soa(X, 0.0, dt_, n_steps, hold, P, C, LX, reference.kernel_arrays(), MT, status,
-                                      steps, LIM, INFO, v, flags)
+            _kernel_soa.run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status,
+                                      steps, LIM, INFO, v)
         else:
             entry = _kernel.BATCH if _structures.features_on(ENV, ACT, SENS, flags) else _kernel.BATCH_PLAIN
-            entry[v](X, 0.0, dt_, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, reference.kernel_arrays(), MT,
-                     status, steps, max(1, int(chunk)), LIM, INFO)
+            entry[v](X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps,
+                     max(1, int(chunk)), LIM, INFO)
+    return vectorized
+
+
+def simulate_batch(
+    scenario=None,
+    plants: Sequence[Vehicle] | None = None,
+    *,
+    controllers: Sequence[LawController] | None = None,
+    reference=None,
+    t_final: float | None = None,
+    dt: float | None = None,
+    control_period: float | None = None,
+    nu0=None,
+    eta0=None,
+    chunk: int = 16,
+    environments=None,
+    sensors=None,
+    engine: str | None = None,
+) -> BatchResult:
+    """Simulate B closed loops in parallel and return their metrics.
+
+    Thread-safe: calls from several threads are serialised by a module-level lock
+    (each call uses all of numba's threads anyway; numba's workqueue threading layer
+    would abort on concurrent parallel launches). No trajectory is logged, so memory
+    grows with B, not with the number of steps.
+
+    The scenario's real-vehicle options (``environment``, ``actuators``, ``sensors``,
+    ``integrator``, ``current_feedforward``, ``attitude``) apply to every run (``environments``
+    and ``sensors`` may give each run its own); each run equals
+    :func:`~quasivel.sim.simulate.simulate_closed_loop` of the same plant and options.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path, optional
+        Supplies the defaults: plant, controller, reference, horizon, step, initial state.
+    plants : sequence of Vehicle, optional
+        One plant per run (default: the scenario's plant). The controllers keep their own model.
+    controllers : sequence of LawController, optional
+        One controller per run (default: the scenario's controller for every run).
+    reference : VelocityReference, optional
+        Shared by all runs (default: the scenario's).
+    t_final, dt, control_period, nu0, eta0 : optional
+        Override the scenario.
+    chunk : int
+        Runs per parallel work item; the runs of a chunk share the tabulated reference.
+    environments : sequence of Current or None, optional
+        One current per run (default: the scenario's ``environment`` for every run). Either
+        every run has a current or none has, and their tables have one length.
+    sensors : sequence of Sensors or None, optional
+        One set of sensors per run (default: the scenario's for every run); likewise all or none.
+    engine : {"auto", "soa", "scalar"}, optional
+        ``"soa"``: the vectorized kernel (:mod:`quasivel.sim._kernel_soa`, W runs per SIMD block),
+        which covers the law (28) in 3 DOF and in 6 DOF with Euler angles (in 6 DOF also with a
+        current, thrusters and sensors), but not damping terms or the current feed-forward (a
+        ConfigError elsewhere);
+        ``"scalar"``: one run at a time per thread; ``"auto"`` (default, or
+        ``$QUASIVEL_BATCH_ENGINE``): the vectorized kernel where it applies. The scalar engine
+        equals the single run to the bit; the vectorized one (its own sin/cos, no reassociation)
+        within about 1e-11 of each quantity's scale (``tests/test_batch_soa.py``).
+
+
+    Raises
+    ------
+    ConfigError
+        For an empty ``plants`` or ``controllers``, mismatched lengths or DOF, a bad step or
+        horizon (more than :data:`~quasivel.sim.simulate.MAX_STEPS` steps included), an initial pitch
+        at the singularity. A run that diverges is not an error: its ``status`` says so.
+    """
+    pb = pack_batch(scenario, plants, controllers=controllers, reference=reference, t_final=t_final, dt=dt,
+                    control_period=control_period, nu0=nu0, eta0=eta0, environments=environments, sensors=sensors)
+    run_packed(pb, engine, chunk)
+    X, MT, status, steps, INFO, v, plane, meta = pb.X, pb.MT, pb.status, pb.steps, pb.INFO, pb.v, pb.plane, pb.meta
+    n = 3 if v in (_kernel.H3, _kernel.V3) else 6
     if v == _kernel.Q6:  # final states and quantities in the Euler layout
         X = np.column_stack([X[:, :3], _structures.euler_from_quat(X[:, 3:7]), X[:, 7:]])
         euler_index = (_structures.quaternion_quantity(int(q))[0] for q in INFO[:, 0])
@@ -274,8 +332,7 @@ def simulate_batch(
         steps=steps,
         final_state=X,
         metrics=_unpack_metrics(MT, n),
-        stopped_at=steps * float(opts["dt"]),
+        stopped_at=steps * float(meta["dt"]),
         quantity=np.array([quantity_name(n, int(q), plane) if s else "" for q, s in zip(INFO[:, 0], stopped)]),
-        metadata={"n_runs": B, "dt": opts["dt"], "t_final": opts["t_final"], "control_period": hold * opts["dt"],
-                  "scenario": getattr(scenario, "name", None)},
+        metadata=dict(meta),
     )
