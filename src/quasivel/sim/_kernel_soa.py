@@ -1,8 +1,9 @@
 """A batch of closed loops as a structure of arrays: W runs per block, one per vector lane.
 
 :func:`run_batch_soa` is a drop-in for :data:`quasivel.sim._kernel.BATCH` on the packed arrays that
-:func:`quasivel.sim.batch.simulate_batch` builds, where :func:`soa_supported` says it applies (the
-law (28) of every run, Euler angles or 3 DOF, no current, thrusters or sensors). The runs are
+:func:`quasivel.sim.batch.pack_batch` builds, where :func:`soa_supported` says it applies (the
+law (28) of every run, Euler angles or 3 DOF; in 6 DOF also the current, the thrusters and the
+sensors of :mod:`quasivel.sim._kernel_soa_features`, entry :data:`SOA_FEAT`). The runs are
 regrouped in blocks of :data:`~quasivel.sim._kernel_soa_math.W` (a multiple of the host's doubles
 per vector register); each block's memory is one flat array with the run index innermost
 (:func:`~quasivel.sim._kernel_soa_blocks.group_layout`), and every stage of RK4, the plant, the law,

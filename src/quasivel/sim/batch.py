@@ -149,8 +149,23 @@ def pack_batch(
 ) -> PackedBatch:
     """The arrays of a batch as the kernels take them: :func:`simulate_batch`'s first half.
 
-    The arguments are :func:`simulate_batch`'s; :func:`run_packed` runs the result in place.
-    Exposed so that tests and benchmarks can run one packed batch on both engines.
+    :func:`run_packed` runs the result in place. Exposed so that tests and benchmarks can run
+    one packed batch on both engines.
+
+    Parameters
+    ----------
+    scenario : Scenario, str or Path, optional
+        Supplies the defaults, as for :func:`simulate_batch`.
+    plants : sequence of Vehicle, optional
+        One plant per run.
+    controllers : sequence of LawController, optional
+        One controller per run.
+    reference : VelocityReference, optional
+        Shared by all runs.
+    t_final, dt, control_period, nu0, eta0 : optional
+        Override the scenario.
+    environments, sensors : sequence, optional
+        One current, one set of sensors per run, as for :func:`simulate_batch`.
 
     Raises
     ------
