@@ -1,6 +1,11 @@
 import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# Batches run on the scalar engine unless a test asks for the vectorized one (engine="soa"/"auto":
+# tests/test_batch_soa.py, tests/test_batch.py). Each vectorized entry takes minutes to compile cold
+# (LLVM's SLP vectorizer on W unrolled lanes); compiled in every test process that happens to run a
+# batch, they were most of a cold `make test`. Subprocesses (sweep workers) inherit the setting.
+os.environ.setdefault("QUASIVEL_BATCH_ENGINE", "scalar")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
