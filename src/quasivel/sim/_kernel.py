@@ -44,7 +44,7 @@ from ..model.kinematics import PITCH_SINGULARITY_MARGIN
 from ._kernel_blocks import (BLOCK, Act, Env, RefArrays, Sens, allocate_into, fill_current, fill_table,  # noqa: F401
                              record, reference_row, thrust_update)
 from ._kernel_law import COMPUTED_TORQUE, LAW28, PID, SMC, LawX, law_layout, law_n, sliding_xi  # noqa: F401
-from ._kernel_metrics import (AFTER, AXIS_METRICS, FLAGS, SCALAR_METRICS, accumulate,  # noqa: F401
+from ._kernel_metrics import (AFTER, AXIS_METRICS, FLAGS, SCALAR_METRICS, accumulate, block,  # noqa: F401
                               finish_metrics, inline, metrics_size)
 from ._kernel_state import Loop, Work, new_work  # noqa: F401
 from ._kernel_plant import (E6, H3, Q6, V3, Plant, add_damping_times, body_current, coriolis_times,  # noqa: F401
@@ -108,7 +108,7 @@ def log_width(n: int, ne: int, k: int) -> int:
 
 
 # ----------------------------------------------------------------------------- what the controller knows
-@inline
+@block
 def euler_view(x, y, R, v, n, ne):
     """``y[:3n] = [eta, nu, z]`` with Euler angles, from the quaternion state ``x`` (Q6 only)."""
     rotation_quat(x, 3, R)
@@ -119,7 +119,7 @@ def euler_view(x, y, R, v, n, ne):
         y[n + j] = x[ne + j]
 
 
-@inline
+@block
 def measure(x, x0, lp, sens, i, k, y, R, v, n, ne):
     """``y = [eta, nu](t_i - delay) + bias + noise row k`` and the controller's z (the discrete controller's input).
 
@@ -161,7 +161,7 @@ def measure(x, x0, lp, sens, i, k, y, R, v, n, ne):
         y[2 * n + j] = x[ne + n + j]
 
 
-@inline
+@block
 def law_current(y, CT, row, wk, v, n):
     """The body current the controller's feed-forward uses: from the known NED current and its attitude ``y``."""
     R = wk.R
@@ -174,7 +174,7 @@ def law_current(y, CT, row, wk, v, n):
 
 
 # ----------------------------------------------------------------------------- integrator
-@inline
+@block
 def out_of_bounds(v, lim, lo, info, q0, count):
     """First ``j < count`` with ``not |v[j]| <= lim[lo + j]`` (NaN included): sets ``info = [q0 + j, v[j]]``.
 
@@ -189,7 +189,7 @@ def out_of_bounds(v, lim, lo, info, q0, count):
     return status
 
 
-@inline
+@block
 def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, log, log_t, k, mt, use_metrics,
             lim, info, feat, v, n, ne):
     """Advance one run over steps [i0, i1) with the reference (and current) tables of this block.
@@ -216,7 +216,7 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, 
     t_end = t0 + n_steps * dt
     cos_min = lim[m + n]
     current = thrusters = sensors = discrete = ff = False
-    if feat:
+    if feat is not None:
         current = env.times.shape[0] > 0
         thrusters = act.T.shape[1] > 0
         sensors = sens.noise.shape[0] > 0
@@ -232,15 +232,15 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, 
             break
         row = 2 * (i - i0)
         t = t0 + i * dt
-        if sensors:
+        if feat is not None and sensors:
             record(lp.ring, x, i, ne + n)
         if i % hold == 0:
-            if sensors:
+            if feat is not None and sensors:
                 measure(x, x0, lp, sens, i, i // hold, y, wk.R, v, n, ne)
             elif v == Q6:
                 euler_view(x, y, wk.R, v, n, ne)
             yy = y if (sensors or v == Q6) else x
-            if ff:
+            if feat is not None and ff:
                 law_current(yy, CT, row, wk, v, n)
             lp.L[0] = law_n(yy, T, row, c, lx, ff, wk.lnuc, tau_cmd, tau, wk.w, wk.a, wk.e, cs, hold * dt, v, n)
             inside = True
@@ -250,10 +250,10 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, 
                 status = out_of_bounds(tau_cmd, lim, m, info, m, n)
                 step = i
                 break
-            if thrusters:
+            if feat is not None and thrusters:
                 allocate_into(act, tau, lp.f_cmd)
         tau_use = tau
-        if thrusters:
+        if feat is not None and thrusters:
             thrust_update(act, lp.f, lp.f_cmd, lp.tau_app, n)
             tau_use = lp.tau_app
         if log_every > 0 and (i % log_every == 0 or i == n_steps):
@@ -278,7 +278,7 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, 
             accumulate(mt, t, t_end, dt, xt, T, row, tau_cmd, tau_use, lp.L[0], wk.rhs, i == 0, n)
         if i == n_steps:
             break
-        if discrete and i % hold == 0:  # z_{k+1} = z_k + h (nu_d(t_k) - y_nu,k), once tau_k and the sample are taken
+        if feat is not None and discrete and i % hold == 0:  # z_{k+1} = z_k + h (nu_d(t_k) - y_nu,k), once tau_k and the sample are taken
             yy = y if (sensors or v == Q6) else x
             for j in range(n):
                 x[ne + n + j] += hold * dt * (cs[j] * (T[row, j] - yy[n + j]))
@@ -323,7 +323,7 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, 
     return status, step, k
 
 
-@inline
+@block
 def _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt, use_metrics,
            lim, info, feat, v, n, ne):
     wk = new_work(n, ne)
@@ -336,13 +336,13 @@ def _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags,
     x0 = x[: ne + n].copy()
     T = np.empty((2 * BLOCK + 1, 2 * n))
     CT = np.zeros((2 * BLOCK + 1, 6))
-    k = 0
+    k = np.int64(0)  # not the literal 0: advance is compiled for one type of k
     clk = Clock(t0, dt, n_steps, hold, log_every)
     status, step = OK, n_steps
     for i0 in range(0, n_steps + 1, BLOCK):
         i1 = min(i0 + BLOCK, n_steps)
         fill_table(t0, dt, i0, i1, ref, T, n)
-        if feat:
+        if feat is not None:
             fill_current(t0, dt, i0, i1, env, CT)
         status, step, k = advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, log, log_t, k,
                                   mt, use_metrics, lim, info, feat, v, n, ne)
@@ -381,7 +381,7 @@ def runE6(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, 
 def runE6_plain(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
                 use_metrics, lim, info):
     return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
-                  use_metrics, lim, info, 0, E6, 6, 6)
+                  use_metrics, lim, info, None, E6, 6, 6)
 
 @jit
 def runQ6(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
@@ -393,7 +393,7 @@ def runQ6(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, 
 def runQ6_plain(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
                 use_metrics, lim, info):
     return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
-                  use_metrics, lim, info, 0, Q6, 6, 7)
+                  use_metrics, lim, info, None, Q6, 6, 7)
 
 @jit
 def runH3(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
@@ -405,7 +405,7 @@ def runH3(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, 
 def runH3_plain(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
                 use_metrics, lim, info):
     return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
-                  use_metrics, lim, info, 0, H3, 3, 3)
+                  use_metrics, lim, info, None, H3, 3, 3)
 
 @jit
 def runV3(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
@@ -417,7 +417,7 @@ def runV3(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, 
 def runV3_plain(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
                 use_metrics, lim, info):
     return _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
-                  use_metrics, lim, info, 0, V3, 3, 3)
+                  use_metrics, lim, info, None, V3, 3, 3)
 
 
 _VARIANT_DOC = {E6: "E6: 6 DOF, Euler angles", Q6: "Q6: 6 DOF, quaternion", H3: "H3: 3-DOF horizontal",
@@ -435,7 +435,7 @@ RUN_PLAIN = {E6: runE6_plain, Q6: runQ6_plain, H3: runH3_plain, V3: runV3_plain}
 
 
 # ----------------------------------------------------------------------------- batches
-@inline
+@block
 def _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
              feat, v, n, ne):
     B = X.shape[0]
@@ -475,7 +475,7 @@ def _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT,
                 D = SENS.delay[b] if SENS.delay.shape[0] > 0 else 0
                 sens = Sens(SENS.noise[b], D)
                 lp = Loop(TC[r], TA[r], LB[r], CS[r], F[r], FC[r], TP[r], RING[r, : D + 1])
-                if feat:
+                if feat is not None:
                     fill_current(t0, dt, i0, i1, env, CT)
                 st, step, _ = advance(X[b], X0[r], i0, i1, clk, p, C[b], lx, env, act, sens, flags, T, CT, lp, wk,
                                       log, log_t, 0, MT[b], True, LIM[b], INFO[b], feat, v, n, ne)
@@ -501,7 +501,7 @@ def batchE6(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, 
 def batchE6_plain(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
                   INFO):
     _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
-             0, E6, 6, 6)
+             None, E6, 6, 6)
 
 @_pjit
 def batchQ6(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
@@ -513,7 +513,7 @@ def batchQ6(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, 
 def batchQ6_plain(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
                   INFO):
     _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
-             0, Q6, 6, 7)
+             None, Q6, 6, 7)
 
 @_pjit
 def batchH3(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
@@ -525,7 +525,7 @@ def batchH3(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, 
 def batchH3_plain(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
                   INFO):
     _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
-             0, H3, 3, 3)
+             None, H3, 3, 3)
 
 @_pjit
 def batchV3(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
@@ -537,7 +537,7 @@ def batchV3(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, 
 def batchV3_plain(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM,
                   INFO):
     _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
-             0, V3, 3, 3)
+             None, V3, 3, 3)
 
 
 _BATCH_DOC = """Run B independent closed loops of variant {v} (rows of X, of every array of P, LX, ENV, ACT, SENS,

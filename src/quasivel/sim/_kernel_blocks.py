@@ -26,7 +26,7 @@ from collections import namedtuple
 import numpy as np
 
 from ..model.allocation_kernel import allocate_pinv, allocate_qp
-from ._kernel_metrics import inline
+from ._kernel_metrics import block, inline
 
 RefArrays = namedtuple("RefArrays", "offset terms times values")
 Env = namedtuple("Env", "times values")
@@ -38,7 +38,7 @@ BLOCK = 1024
 
 
 # ----------------------------------------------------------------------------- reference
-@inline
+@block
 def reference_row(t, offset, terms, times, values, out, row, n):
     """Write ``[nu_d(t), nu_d_dot(t)]`` into ``out[row, :2n]``."""
     for i in range(n):
@@ -68,7 +68,7 @@ def reference_row(t, offset, terms, times, values, out, row, n):
                 out[row, n + i] += dv / h
 
 
-@inline
+@block
 def current_row(t, times, values, out, row):
     """Write ``[v_c(t) (3), v_c_dot(t) (3)]`` (NED, piecewise linear, constant beyond the table) into ``out[row]``."""
     m = times.shape[0]
@@ -90,7 +90,7 @@ def current_row(t, times, values, out, row):
             out[row, 3 + i] = dv / h
 
 
-@inline
+@block
 def fill_table(t0, dt, i0, i1, ref, T, n):
     """Tabulate the reference at ``t_i`` (rows 2(i - i0)) and ``t_i + dt/2`` (rows 2(i - i0) + 1)."""
     for i in range(i0, i1 + 1):
@@ -100,7 +100,7 @@ def fill_table(t0, dt, i0, i1, ref, T, n):
             reference_row(t + 0.5 * dt, ref.offset, ref.terms, ref.times, ref.values, T, 2 * (i - i0) + 1, n)
 
 
-@inline
+@block
 def fill_current(t0, dt, i0, i1, env, CT):
     """Tabulate the current like :func:`fill_table` (nothing without one)."""
     if env.times.shape[0] > 0:
@@ -112,7 +112,7 @@ def fill_current(t0, dt, i0, i1, env, CT):
 
 
 # ----------------------------------------------------------------------------- thrusters
-@inline
+@block
 def allocate_into(act, tau, f_cmd):
     """``f_cmd`` = the allocation of the generalized force ``tau`` to the thrusters (``act.method``)."""
     if act.method == 1:

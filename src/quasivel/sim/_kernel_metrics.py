@@ -21,8 +21,12 @@ import numpy as np
 #: LLVM interleave the short dot products; no assumption about nan/inf is made, so the
 #: non-finite checks stay exact.
 FLAGS = dict(nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
-#: building blocks, inlined into their callers so that the size n is a constant there
+#: the hot arithmetic blocks (the plant, the law, the thrusters' step), inlined into their callers
+#: in numba's IR: the size n is then a constant there and the per-step work one function
 inline = nb.njit(inline="always", **FLAGS)
+#: the other blocks (tables, allocation, sensors, metrics, the loop itself): compiled once per
+#: signature, cached on disk, and called (one compile serves every entry that calls them)
+block = nb.njit(cache=True, **FLAGS)
 
 #: Times (s) after which the maximum |error| is accumulated, as in metrics.AFTER_TIMES.
 AFTER = (5.0, 10.0, 20.0, 30.0)
@@ -46,7 +50,7 @@ def metrics_size(n: int) -> int:
     return _NA * n + len(SCALAR_METRICS) + n
 
 
-@inline
+@block
 def accumulate(mt, t, t_end, dt, x, T, row, tau_cmd, tau, L, s_xi, first, n):
     """Add the sample at time t to the metrics ``mt``; the trapezoid weights come from ``first``/end.
 
@@ -86,7 +90,7 @@ def accumulate(mt, t, t_end, dt, x, T, row, tau_cmd, tau, L, s_xi, first, n):
     mt[s + 2] += 1.0
 
 
-@inline
+@block
 def finish_metrics(mt, t_end, dt, n_steps, n):
     """Turn sums into the reported values (RMS, fractions, variation per second)."""
     s = _NA * n

@@ -11,7 +11,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._kernel_metrics import inline
+from ._kernel_metrics import block
 
 #: Scratch of one thread: RK4 slopes and stage state, the model's and the law's work vectors.
 Work = namedtuple("Work", "K xs a rhs w e R nuc nucd vr tmp y yt lnuc")
@@ -19,7 +19,7 @@ Work = namedtuple("Work", "K xs a rhs w e R nuc nucd vr tmp y yt lnuc")
 Loop = namedtuple("Loop", "tau_cmd tau L cs f f_cmd tau_app ring")
 
 
-@inline
+@block
 def new_work(n, ne):
     m = ne + 2 * n
     return Work(np.empty(4 * m), np.empty(m), np.empty(n), np.empty(n), np.empty(3 * n), np.empty(n), np.zeros(9),
