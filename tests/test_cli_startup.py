@@ -148,7 +148,7 @@ def _cache_dirs(env) -> dict[str, str]:
 def test_one_numba_cache_directory_however_started(tmp_path):
     env = _env(XDG_CACHE_HOME=str(tmp_path / "xdg"))
     dirs = _cache_dirs(env)
-    expected = str(tmp_path / "xdg" / "quasivel" / "numba")
+    expected = str(tmp_path / "xdg" / "quasivel" / "numba" / _cache.kernel_key())
     assert dirs == dict.fromkeys(dirs, expected)
     assert Path(expected).is_dir()
 

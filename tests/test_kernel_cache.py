@@ -1,0 +1,84 @@
+"""The compiled kernel's cache never runs stale code (issue 17, section 2).
+
+Numba's own cache checks only the file that defines an entry point; quasivel keys its cache
+directory on every source file that goes into the kernel (:func:`quasivel._cache.kernel_key`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import quasivel
+from quasivel import _cache
+
+PKG = Path(quasivel.__file__).resolve().parent
+
+_RUN = """
+import json, quasivel as qv, numba.core.config as c
+r = qv.load_scenario("case3").simulate(t_final=0.5)
+print(json.dumps({"eta": r.eta[-1].tolist(), "cache": c.CACHE_DIR}))
+"""
+
+
+def _run(root: Path, cache_home: Path) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONPATH")}
+    env.update(PYTHONPATH=str(root), XDG_CACHE_HOME=str(cache_home), MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, "-c", _RUN], cwd=root, env=env, capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_edited_inlined_block_recompiles(tmp_path):
+    """Edit a constant in a block file only (not the entry's file): a new process sees the change."""
+    root = tmp_path / "src"
+    shutil.copytree(PKG, root / "quasivel", ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "cache"
+    first = _run(root, cache)
+    block = root / "quasivel" / "sim" / "_kernel_plant.py"
+    text = block.read_text()
+    old = "dx[do + 4] = cphi * q - sphi * r"
+    assert text.count(old) == 1, "the E6 pitch kinematics line moved: update this test"
+    block.write_text(text.replace(old, "dx[do + 4] = 2.0 * (cphi * q - sphi * r)"))
+    second = _run(root, cache)
+    assert second["cache"] != first["cache"], "the cache key did not change with a block's source"
+    assert second["eta"] != first["eta"], "the old machine code ran after a block changed"
+    assert second["eta"][4] != first["eta"][4]
+    # the unchanged code's directory is still there (no overwrite), and both are under the base
+    base = cache / "quasivel" / "numba"
+    assert {Path(first["cache"]).parent, Path(second["cache"]).parent} == {base}
+    assert Path(first["cache"]).is_dir() and Path(second["cache"]).is_dir()
+
+
+def test_key_covers_every_kernel_module():
+    """Every module that defines compiled functions is hashed, and so is what it imports."""
+    files = {p.relative_to(PKG).as_posix() for p in _cache.kernel_sources()}
+    for p in PKG.rglob("*.py"):
+        text = p.read_text()
+        if "nb.njit" in text or "numba.njit" in text or "@njit" in text:
+            rel = p.relative_to(PKG).as_posix()
+            if True:
+                assert rel in files, f"{rel} defines compiled code but is not in the cache key"
+    for needed in ("sim/_kernel_plant.py", "sim/_kernel_law.py", "sim/_kernel_blocks.py", "model/kinematics.py",
+                   "model/allocation.py"):
+        assert needed in files
+
+
+def test_old_key_directories_are_pruned(tmp_path):
+    base = tmp_path / "quasivel" / "numba"
+    old, recent = base / "0.0.1-aaaa", base / "0.0.2-bbbb"
+    for d in (old, recent):
+        d.mkdir(parents=True)
+        (d / "x.nbi").write_bytes(b"0" * 10)
+    os.utime(old, (0, 0))
+    keep = base / "new"
+    keep.mkdir()
+    _cache._prune(base, keep)
+    assert not old.exists() and recent.exists() and keep.exists()
+    assert [e[0].name for e in _cache.cache_entries(base)] == ["0.0.2-bbbb", "new"]
+    assert _cache.clear_cache(base) == 2 and not any(base.iterdir())
