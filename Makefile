@@ -32,10 +32,12 @@ venv: $(VENV)/.installed
 paper: $(VENV)/.installed
 	$(BIN)/quasivel paper --out $(OUT)
 
-# One pytest worker per core (pytest-xdist), each test file on one worker: a cold run is mostly
-# numba compiling the kernel's entry points, one core each.
+# `quasivel warmup` compiles every entry of the engine first, one worker process per core, so
+# the pytest workers (one per core, pytest-xdist, each test file on one worker) load it from the
+# cache instead of compiling the same entry side by side.
 test: $(VENV)/.installed-test
 	bash scripts/install_browser.sh
+	$(BIN)/quasivel warmup
 	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 # The documentation site into docs/_build/html: any Sphinx warning fails it (-W, nitpicky -n),
@@ -44,6 +46,7 @@ docs: $(VENV)/.installed-docs
 	$(BIN)/sphinx-build -E -W --keep-going -n -q -b html docs docs/_build/html
 
 bench: $(VENV)/.installed-test
+	$(BIN)/python benchmarks/cold.py
 	$(BIN)/python benchmarks/run.py
 
 clean:

@@ -224,3 +224,50 @@ def test_e6_with_current_thrusters_and_sensors_equals_the_scalar_batch():
     # and the features matter: without the current or the noise the runs end elsewhere
     still = _soa(_packed(sc, plants, t_final=12.0, sensors=sens, environments=[None] * B))
     assert np.max(np.abs(still[0][ok] - X[ok])) > 1e-2
+
+
+# ----------------------------------------------------------------------------- the robust term of (37)
+def test_robust_term_lanes_with_and_without_it_equal_the_scalar_batch(case3):
+    """beta > 0 with a boundary layer (phi > 0), with the sign (phi = 0), and beta = 0, mixed in one
+    block (the lanes of a block differ in whether their robust term is on), 11 runs: not a multiple of W."""
+    sc, plants = case3
+    c0 = sc.controller
+    n = c0.model.dof
+    rng = np.random.default_rng(9)
+    ctrls = []
+    for i in range(11):
+        kind = i % 3
+        beta = None if kind == 2 else rng.uniform(0.5, 5.0, n)
+        phi = rng.uniform(0.01, 0.1, n) if kind == 0 else (np.zeros(n) if kind == 1 else None)
+        ctrls.append(qv.GVCController(c0.model, c0.k_D, c0.k_I, c0.Lambda, tau_max=c0.tau_max, beta=beta,
+                                      boundary_layer=phi))
+    pb = _packed(None, plants[:11], controllers=ctrls, reference=sc.reference, dt=0.01, t_final=8.0)
+    assert pb.v == _kernel.E6 and _kernel_soa.soa_supported(pb.v, pb.C, pb.P, pb.LX)
+    X, MT, status, steps, INFO = _soa(pb)
+    Xb, MTb, stb, spb, INFOb = _scalar(pb)
+    assert np.array_equal(status, stb) and np.array_equal(steps, spb)
+    ok = stb == _kernel.OK
+    assert ok.sum() >= 9
+    _close(X, Xb)
+    _close(MT[ok], MTb[ok])
+    # the term is really on where beta > 0: those runs differ from the same plant without it
+    plain = _packed(None, plants[:11], controllers=[ctrls[2]] * 11, reference=sc.reference, dt=0.01, t_final=8.0)
+    Xp = _soa(plain)[0]
+    assert not np.allclose(X[0], Xp[0], rtol=1e-9, atol=0) and not np.allclose(X[1], Xp[1], rtol=1e-9, atol=0)
+    np.testing.assert_array_equal(X[2], Xp[2])
+
+
+def test_discrete_integrator_in_the_planes_equals_the_scalar_batch():
+    """The discrete integrator on the vectorized kernel in H3 and V3 (a batch not a multiple of W)."""
+    for name in ("hovercraft", "case3_vertical"):
+        sc = qv.load_scenario(name)
+        sc.options.pop("actuators", None)
+        sc.options["integrator"] = "discrete"
+        rng = np.random.default_rng(7)
+        plants = [sc.plant.scaled(linear_damping=rng.uniform(0.7, 1.3)) for _ in range(5)]
+        pb = _packed(sc, plants, dt=0.01, t_final=6.0, control_period=0.05)
+        X, MT, status, steps, INFO = _soa(pb)
+        Xb, MTb, stb, spb, INFOb = _scalar(pb)
+        assert np.array_equal(status, stb) and np.array_equal(steps, spb), name
+        _close(X, Xb)
+        _close(MT[stb == 0], MTb[stb == 0])

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -58,12 +59,11 @@ def test_edited_inlined_block_recompiles(tmp_path):
 def test_key_covers_every_kernel_module():
     """Every module that defines compiled functions is hashed, and so is what it imports."""
     files = {p.relative_to(PKG).as_posix() for p in _cache.kernel_sources()}
+    compiled = re.compile(r"^\s*(@(nb\.|numba\.)?n?jit\b|\w+\s*=\s*(nb|numba)\.n?jit\()", re.M)
     for p in PKG.rglob("*.py"):
-        text = p.read_text()
-        if "nb.njit" in text or "numba.njit" in text or "@njit" in text:
+        if compiled.search(p.read_text()):
             rel = p.relative_to(PKG).as_posix()
-            if True:
-                assert rel in files, f"{rel} defines compiled code but is not in the cache key"
+            assert rel in files, f"{rel} defines compiled code but is not in the cache key"
     for needed in ("sim/_kernel_plant.py", "sim/_kernel_law.py", "sim/_kernel_blocks.py", "model/kinematics.py",
                    "model/allocation.py"):
         assert needed in files
@@ -82,3 +82,34 @@ def test_old_key_directories_are_pruned(tmp_path):
     assert not old.exists() and recent.exists() and keep.exists()
     assert [e[0].name for e in _cache.cache_entries(base)] == ["0.0.2-bbbb", "new"]
     assert _cache.clear_cache(base) == 2 and not any(base.iterdir())
+
+
+def _cli(*args, env=None):
+    exe = Path(sys.executable).parent / "quasivel"
+    return subprocess.run([str(exe), *args], capture_output=True, text=True, env=env, timeout=900)
+
+
+def test_warmup_reports_each_entry(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+    proc = _cli("warmup", "--only", "real-time law", "--workers", "1", env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "compiling 1 entries" in proc.stderr and " s  real-time law" in proc.stderr
+    key_dir = tmp_path / "cache" / "quasivel" / "numba" / _cache.kernel_key()
+    assert any(key_dir.rglob("*.nbi")), "warmup left nothing in the cache"
+    info = _cli("cache", "info", env=env)
+    assert info.returncode == 0 and _cache.kernel_key() in info.stdout and "(in use)" in info.stdout
+    bad = _cli("warmup", "--only", "no such entry", env=env)
+    assert bad.returncode != 0 and "Traceback" not in bad.stderr
+    assert bad.stderr.strip().count("\n") == 0 and "--only" in bad.stderr
+    cleared = _cli("cache", "clear", env=env)
+    assert cleared.returncode == 0 and not key_dir.exists()
+
+
+def test_warmup_table_names_every_entry_kind():
+    from quasivel.sim.warmup import ENTRIES
+
+    for v in ("E6", "Q6", "H3", "V3"):
+        assert f"run {v} plain" in ENTRIES and f"run {v} features" in ENTRIES
+        assert f"batch {v} plain (scalar)" in ENTRIES and f"batch {v} features (scalar)" in ENTRIES
+    assert sum("vectorized" in n for n in ENTRIES) == 4

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import click
 
-from .errors import QuasivelError, SimulationError
+from .errors import ArgumentError, QuasivelError, SimulationError
 
 __all__ = ["main"]
 
@@ -288,3 +288,62 @@ main.add_lazy_command("fmu", ".codegen.fmu_cli:fmu",
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
+
+
+@main.command()
+@click.option("--workers", type=click.IntRange(min=1), help="Worker processes (default: one per core).")
+@click.option("--only", "only", metavar="TEXT", help="Compile only the entries whose name contains TEXT.")
+def warmup(workers, only):
+    """Compile every entry of the engine now (in parallel), printing each one's time."""
+    import time
+
+    from .sim.warmup import ENTRIES
+    from .sim.warmup import warmup as run_warmup
+
+    names = [n for n in ENTRIES if only is None or only in n]
+    if not names:
+        raise ArgumentError(f"--only: no entry name contains {only!r}")
+    from . import _cache
+
+    click.echo(f"quasivel: compiling {len(names)} entries into {_cache.configure_numba_cache()} ...", err=True)
+    t0 = time.perf_counter()
+
+    def report(name, sec, err):
+        click.echo(f"  {sec:7.1f} s  {name}" + (f"  FAILED: {err}" if err else ""), err=True)
+
+    try:
+        run_warmup(names, workers=workers, report=report)
+    except RuntimeError as exc:
+        raise QuasivelError(f"warmup: {exc}") from None
+    click.echo(f"quasivel: {len(names)} entries ready in {time.perf_counter() - t0:.1f} s", err=True)
+
+
+@main.group()
+def cache():
+    """Show or clear the compiled engine's cache (~/.cache/quasivel/numba)."""
+
+
+@cache.command("info")
+def cache_info():
+    """List the cache's directories (one per version of the compiled code) and their sizes."""
+    from . import _cache
+
+    current = _cache.configure_numba_cache()
+    entries = _cache.cache_entries()
+    click.echo(f"base {_cache.default_cache_dir()}; this code's key {_cache.kernel_key()}")
+    for d, size, mtime in entries:
+        import datetime
+
+        when = datetime.datetime.fromtimestamp(mtime).strftime("%Y-%m-%d %H:%M")
+        click.echo(f"  {d.name:32s} {size / 1e6:8.1f} MB  last used {when}" + ("  (in use)" if str(d) == current else ""))
+    if not entries:
+        click.echo("  (empty)")
+
+
+@cache.command("clear")
+def cache_clear():
+    """Remove every directory of the compiled engine's cache."""
+    from . import _cache
+
+    n = _cache.clear_cache()
+    click.echo(f"removed {n} cache director{'y' if n == 1 else 'ies'} under {_cache.default_cache_dir()}")

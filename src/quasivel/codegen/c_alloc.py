@@ -76,7 +76,7 @@ def c_alloc(scenario) -> CAlloc | None:
     """
     from ..model.allocation import ATTAIN_RTOL, MULT_RTOL, STRICT_RTOL
     from ..model.allocation_kernel import CHOL_RESIDUAL, CHOL_RTOL, RANK_RTOL
-    from ..sim._structures import METHODS, act_structure
+    from ..sim.layout import METHODS, act_structure
     from .c_law import c_array, c_double
 
     act = act_structure(scenario.plant, scenario.options.get("actuators"), scenario.options["dt"])

@@ -42,9 +42,9 @@ _TABLE = {
 
 
 def _kind_name(kind: int) -> str:
-    from ..sim import _kernel
+    from ..sim import layout
 
-    return next(name for name in _TABLE if getattr(_kernel, name) == kind)
+    return next(name for name in _TABLE if getattr(layout, name) == kind)
 
 
 def gain_blocks(controller, kind: int) -> tuple:

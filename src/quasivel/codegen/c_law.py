@@ -157,7 +157,7 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     """
     import numpy as np
 
-    from ..sim import _kernel
+    from ..sim import layout
     from .c_alloc import c_alloc
     from .c_gains import tunable_parts
 
@@ -172,12 +172,12 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     h = control_period(scenario)
     c = np.asarray(ctrl.kernel_arrays(), dtype=float)
     nn = n * n
-    KD, H, KI, LAM, TMAX, KIND, G1, G2, G3, ROB, BETA, PHI, UI = _kernel.law_layout.py_func(n)
-    if c.size != _kernel.law_size(n):
-        raise ConfigError(f"controller {ctrl.name}: packed law has {c.size} entries, expected {_kernel.law_size(n)}")
+    KD, H, KI, LAM, TMAX, KIND, G1, G2, G3, ROB, BETA, PHI, UI = layout.law_offsets(n)
+    if c.size != layout.law_size(n):
+        raise ConfigError(f"controller {ctrl.name}: packed law has {c.size} entries, expected {layout.law_size(n)}")
     kind = int(c[KIND])
-    kinds = {_kernel.LAW28: "QV_LAW28", _kernel.PID: "QV_PID", _kernel.COMPUTED_TORQUE: "QV_COMPUTED_TORQUE",
-             _kernel.SMC: "QV_SMC"}
+    kinds = {layout.LAW28: "QV_LAW28", layout.PID: "QV_PID", layout.COMPUTED_TORQUE: "QV_COMPUTED_TORQUE",
+             layout.SMC: "QV_SMC"}
     tau_max = c[TMAX:TMAX + n]
     saturated = bool(np.any(np.isfinite(tau_max)))
     robust = bool(c[ROB] > 0.0)

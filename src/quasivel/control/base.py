@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..sim import _kernel
+from ..sim import layout
 from ..errors import GainError
 from ..model.vehicle import Vehicle
 
@@ -268,7 +268,7 @@ class LawController(EqualByValue):
 
     def kernel_arrays(self) -> np.ndarray:
         """The law's constants as the flat array of :mod:`quasivel.sim._kernel` (``law_size(n)`` entries)."""
-        return pack_law(self.model, self.K_D, self.k_I, self.Lambda, self.tau_max, _kernel.LAW28,
+        return pack_law(self.model, self.K_D, self.k_I, self.Lambda, self.tau_max, layout.LAW28,
                         g3=self.k_I, beta=self.beta, boundary_layer=self.boundary_layer,
                         Upsilon_inv=self.Upsilon_inv)
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sim import _kernel
+from ..sim import layout
 from ..errors import GainError
 from .base import ControlSignal, EqualByValue, pack_law, positive_gain
 from .gvc import GVCController
@@ -130,7 +130,7 @@ class PIDController(_Baseline):
     anti_windup: bool = True
 
     name = "pid"
-    kind = _kernel.PID
+    kind = layout.PID
     GAINS = ("K_P", "K_I")
 
     def __post_init__(self):
@@ -211,7 +211,7 @@ class ComputedTorqueController(_Baseline):
     tau_max: np.ndarray | None = None
 
     name = "computed_torque"
-    kind = _kernel.COMPUTED_TORQUE
+    kind = layout.COMPUTED_TORQUE
     GAINS = ("K_P", "K_I")
 
     def __post_init__(self):
@@ -269,7 +269,7 @@ class SlidingModeController(_Baseline):
     tau_max: np.ndarray | None = None
 
     name = "smc"
-    kind = _kernel.SMC
+    kind = layout.SMC
     GAINS = ("Lambda", "K", "phi")
 
     def __post_init__(self):

@@ -8,7 +8,7 @@ import numbers
 import numba as nb
 import numpy as np
 
-from ..sim import _kernel
+from ..sim import engine, layout
 from ..errors import ArgumentError
 
 __all__ = ["RealTimeLaw"]
@@ -31,7 +31,7 @@ def _law_rt():
     loop. Done on first use rather than at import, which would load the kernel for every
     command.
     """
-    f = _kernel.law_rt
+    f = engine.law_rt
     if _LAW_RT_SIGNATURE.args not in f.overloads:
         f.compile(_LAW_RT_SIGNATURE)
     f.disable_compile()
@@ -90,9 +90,9 @@ class RealTimeLaw:
         # [T (2n), w (3n), a (n), tau_cmd (n), tau (n), cs (2n + 1), L]: see quasivel.sim._kernel.law_rt
         self._buf = np.zeros(11 * n + 2)
         model = controller.model
-        kind = int(self._c[getattr(_kernel.law_layout, "py_func", _kernel.law_layout)(n)[5]])
-        self._M_A = np.ascontiguousarray(model.added_mass.ravel() if kind != _kernel.PID else np.zeros(n * n))
-        self._d_terms = np.ascontiguousarray(getattr(model, "damping_terms", np.zeros((0, 5))) if kind != _kernel.PID else np.zeros((0, 5)), dtype=float)
+        kind = int(self._c[layout.law_fields(n)["kind"]][0])
+        self._M_A = np.ascontiguousarray(model.added_mass.ravel() if kind != layout.PID else np.zeros(n * n))
+        self._d_terms = np.ascontiguousarray(getattr(model, "damping_terms", np.zeros((0, 5))) if kind != layout.PID else np.zeros((0, 5)), dtype=float)
         self._vert = 1 if getattr(model, "plane", None) == "vertical" else 0
         self.tau_cmd = self._buf[6 * n : 7 * n]
         self.tau = self._buf[7 * n : 8 * n]

@@ -82,12 +82,26 @@ def law_size(n: int) -> int:
 
 
 def bounds_size(n: int, ne: int | None = None) -> int:
-    """Length of the stopping rule ``lim = [|x| bound (ne + 2n), |tau_cmd| bound (n), cos_min]``."""
+    """Length of the stopping rule ``lim = [|x| bound (ne + 2n), |tau_cmd| bound (n), cos_min]``.
+
+    Parameters
+    ----------
+    n : int
+        Degrees of freedom.
+    ne : int, optional
+        Length of eta (default n; 7 with a quaternion).
+    """
     return (n if ne is None else ne) + 3 * n + 1
 
 
 def state_size(n: int) -> int:
-    """Length of the law's own state ``cs = [gate (n), e_prev (n), started]``."""
+    """Length of the law's own state ``cs = [gate (n), e_prev (n), started]``.
+
+    Parameters
+    ----------
+    n : int
+        Degrees of freedom.
+    """
     return 2 * n + 1
 
 
@@ -98,12 +112,24 @@ def initial_state(n: int) -> np.ndarray:
 
 
 def n_log_samples(n_steps: int, log_every: int) -> int:
-    """Rows that a run writes: every ``log_every`` steps, plus the final state."""
+    """Rows that a run writes: every ``log_every`` steps, plus the final state.
+
+    Parameters
+    ----------
+    n_steps, log_every : int
+        RK4 steps of the run, and steps between two log rows.
+    """
     return (n_steps + log_every - 1) // log_every + 1
 
 
 def log_width(n: int, ne: int, k: int) -> int:
-    """Columns of a log row ``[x (ne + 2n), nu_d, tau_cmd, tau (n each), L, f (k), f_cmd (k)]``."""
+    """Columns of a log row ``[x (ne + 2n), nu_d, tau_cmd, tau (n each), L, f (k), f_cmd (k)]``.
+
+    Parameters
+    ----------
+    n, ne, k : int
+        Degrees of freedom, length of eta, thrusters.
+    """
     return ne + 5 * n + 1 + 2 * k
 
 
@@ -275,7 +301,7 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, 
                 euler_view(x, wk.yt, wk.R, v, n, ne)
                 xt = wk.yt
             sliding_xi(xt, T, row, c, wk.rhs, n)
-            accumulate(mt, t, t_end, dt, xt, T, row, tau_cmd, tau_use, lp.L[0], wk.rhs, i == 0, n)
+            accumulate(mt, t, t_end, dt, xt, T, row, tau_cmd, tau, tau_use, lp.L[0], wk.rhs, i == 0, n)
         if i == n_steps:
             break
         if feat is not None and discrete and i % hold == 0:  # z_{k+1} = z_k + h (nu_d(t_k) - y_nu,k), once tau_k and the sample are taken

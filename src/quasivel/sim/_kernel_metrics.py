@@ -46,15 +46,24 @@ _NA = len(AXIS_METRICS)
 
 
 def metrics_size(n: int) -> int:
-    """Length of ``mt``: the named metrics and the previous tau (n)."""
+    """Length of ``mt``: the named metrics and the previous tau (n).
+
+    Parameters
+    ----------
+    n : int
+        Degrees of freedom.
+    """
     return _NA * n + len(SCALAR_METRICS) + n
 
 
 @block
-def accumulate(mt, t, t_end, dt, x, T, row, tau_cmd, tau, L, s_xi, first, n):
+def accumulate(mt, t, t_end, dt, x, T, row, tau_cmd, tau_sat, tau, L, s_xi, first, n):
     """Add the sample at time t to the metrics ``mt``; the trapezoid weights come from ``first``/end.
 
-    ``s_xi`` (n) is the law's sliding variable at this sample.
+    ``tau_cmd`` is the law's command, ``tau_sat`` its value clipped to ``+-tau_max`` (an axis is
+    saturated when the two differ: a thruster's lag or an unattainable allocation is not clipping),
+    ``tau`` the applied force (``T f`` with thrusters). ``s_xi`` (n) is the law's sliding variable
+    at this sample.
     """
     wgt = 0.5 * dt if (first or t >= t_end - 0.25 * dt) else dt
     s = _NA * n
@@ -73,7 +82,7 @@ def accumulate(mt, t, t_end, dt, x, T, row, tau_cmd, tau, L, s_xi, first, n):
         at = abs(tau[i])
         if at > mt[8 * n + i]:
             mt[8 * n + i] = at
-        if abs(tau_cmd[i] - tau[i]) > 1e-12 * (1.0 + abs(tau_cmd[i])):
+        if abs(tau_cmd[i] - tau_sat[i]) > 1e-12 * (1.0 + abs(tau_cmd[i])):
             mt[9 * n + i] += 1.0
         mt[10 * n + i] = e
         if not first:

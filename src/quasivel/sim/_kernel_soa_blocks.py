@@ -293,7 +293,8 @@ def law28(S, XO, robust, v, n, ne):
 def accumulate(S, t, wgt, last, first, TU, n, ne):
     """:func:`quasivel.sim._kernel_metrics.accumulate` in every lane (``wgt``, ``last``, ``first`` shared).
 
-    The applied force is read at ``TU`` (``TAU``, or the thrusters' ``T f``).
+    The applied force is read at ``TU`` (``TAU``, or the thrusters' ``T f``); saturation compares the
+    law's command ``TAUC`` with its clipped value ``TAU``, not with the applied force.
 
     Computes s_xi (:func:`quasivel.sim._kernel_law.sliding_xi`) into ``SX`` first.
     """
@@ -334,11 +335,11 @@ def accumulate(S, t, wgt, last, first, TU, n, ne):
             for w in range(W):
                 S[ix((MT + 11 * n + i) * W + w)] += abs(S[ix((TU + i) * W + w)] - S[ix((s + 3 + i) * W + w)])
         for w in range(W):
-            tc, tu = S[ix((TAUC + i) * W + w)], S[ix((TU + i) * W + w)]
+            tc, tu, ts = S[ix((TAUC + i) * W + w)], S[ix((TU + i) * W + w)], S[ix((TAU + i) * W + w)]
             S[ix((s + 3 + i) * W + w)] = tu
             at, old = abs(tu), S[ix((MT + 8 * n + i) * W + w)]
             S[ix((MT + 8 * n + i) * W + w)] = at if at > old else old
-            S[ix((MT + 9 * n + i) * W + w)] += 1.0 if abs(tc - tu) > 1e-12 * (1.0 + abs(tc)) else 0.0
+            S[ix((MT + 9 * n + i) * W + w)] += 1.0 if abs(tc - ts) > 1e-12 * (1.0 + abs(tc)) else 0.0
             az, old = abs(S[ix((NU + n + i) * W + w)]), S[ix((MT + 13 * n + i) * W + w)]
             S[ix((MT + 13 * n + i) * W + w)] = az if az > old else old
     for w in range(W):

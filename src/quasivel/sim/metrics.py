@@ -96,14 +96,24 @@ def max_abs_after(result, t0: float) -> np.ndarray:
 
 
 def saturation_fraction(result) -> np.ndarray:
-    """Fraction of the samples in which each axis of tau was clipped.
+    """Fraction of the samples in which each axis of the law's command was clipped to ``+-tau_max``.
+
+    ``tau_cmd`` against ``clip(tau_cmd, -tau_max, tau_max)`` (``metadata["tau_max"]``; none: never
+    saturated), not against the applied ``tau``: with thrusters the applied force is ``T f``, which
+    a thruster's lag or an unattainable allocation makes differ from the command without any
+    clipping (:meth:`~quasivel.sim.result.Result.thruster_summary` reports the thrusters' own bounds).
 
     Parameters
     ----------
     result : Result
         A logged run.
     """
-    return np.mean(np.abs(result.tau_cmd - result.tau) > 1e-12 * (1 + np.abs(result.tau_cmd)), axis=0)
+    tau_cmd = np.asarray(result.tau_cmd, dtype=float)
+    tau_max = result.metadata.get("tau_max")
+    if tau_max is None:
+        return np.zeros(tau_cmd.shape[1])
+    lim = np.asarray(tau_max, dtype=float)
+    return np.mean(np.abs(tau_cmd - np.clip(tau_cmd, -lim, lim)) > 1e-12 * (1 + np.abs(tau_cmd)), axis=0)
 
 
 def tau_variation(result) -> np.ndarray:

@@ -19,7 +19,7 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import _kernel, _structures
+from . import _kernel, _structures, layout
 from ..control.base import LawController
 from ..errors import ConfigError, SimulationError
 from ..model.kinematics import PITCH_SINGULARITY_MARGIN, J
@@ -240,18 +240,18 @@ def simulate_closed_loop(
         **(metadata or {}),
     }
     log = log[:k]
-    m = ne + 2 * n
-    eta = log[:, :ne]
+    col = layout.log_fields(n, ne, kf)
+    eta = log[:, col["eta"]]
     quaternion = None
     if v == _kernel.Q6:
         quaternion = eta[:, 3:7]
         eta = np.column_stack([eta[:, :3], _structures.euler_from_quat(quaternion)])
     result = Result(
-        t=log_t[:k], eta=eta, nu=log[:, ne : ne + n], z=log[:, ne + n : m], nu_d=log[:, m : m + n],
-        tau_cmd=log[:, m + n : m + 2 * n], tau=log[:, m + 2 * n : m + 3 * n], lyapunov=log[:, m + 3 * n],
+        t=log_t[:k], eta=eta, nu=log[:, col["nu"]], z=log[:, col["z"]], nu_d=log[:, col["nu_d"]],
+        tau_cmd=log[:, col["tau_cmd"]], tau=log[:, col["tau"]], lyapunov=log[:, col["lyapunov"].start],
         metadata=meta, quaternion=quaternion,
-        thrust=log[:, m + 3 * n + 1 : m + 3 * n + 1 + kf] if kf else None,
-        thrust_cmd=log[:, m + 3 * n + 1 + kf :] if kf else None,
+        thrust=log[:, col["thrust"]] if kf else None,
+        thrust_cmd=log[:, col["thrust_cmd"]] if kf else None,
     )
     if status == _kernel.OK:
         return result

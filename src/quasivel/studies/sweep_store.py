@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sim import _kernel
+from ..sim import layout
 from ..errors import ConfigError
 
 try:  # POSIX; elsewhere the file is not locked (docs/sweeps.md)
@@ -44,9 +44,9 @@ __all__ = [
 #: ``max_abs_s_xi_last_10s`` and ``max_abs_z`` of the robustness certificate).
 SCHEMA_VERSION = 3
 #: Per-axis metrics (JSON arrays of n numbers in ``runs``), as in :mod:`quasivel.sim.batch`.
-AXIS_METRICS = tuple(_kernel.AXIS_METRICS)
+AXIS_METRICS = tuple(layout.AXIS_METRICS)
 #: Scalar metrics (REAL columns in ``runs``).
-SCALAR_METRICS = tuple(_kernel.SCALAR_METRICS[:2])
+SCALAR_METRICS = tuple(layout.SCALAR_METRICS[:2])
 #: Columns of ``runs``, in the order of the rows a chunk returns.
 RUN_COLUMNS = ("sample", "controller", "seed", "status", "steps", "reason", "params", *SCALAR_METRICS,
                *AXIS_METRICS)
@@ -157,7 +157,7 @@ def scenario_sha256(scenario) -> str:
 def code_identity() -> str:
     """The code a run's numbers depend on: numpy and numba versions, a hash of quasivel's computing modules
     and the batch engine (``$QUASIVEL_BATCH_ENGINE``: the vectorized and the scalar engine agree to
-    1e-12, not to the bit).
+    about 1e-11 of each quantity's scale, not to the bit).
 
     Modules that only present results (:data:`_PRESENTATION`: CLI, plots, reports)
     are left out. Computed once per process.
