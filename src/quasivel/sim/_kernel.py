@@ -461,7 +461,7 @@ RUN_PLAIN = {E6: runE6_plain, Q6: runQ6_plain, H3: runH3_plain, V3: runV3_plain}
 
 
 # ----------------------------------------------------------------------------- batches
-@block
+@inline  # the prange must be in the parallel entry; its body calls the compiled advance
 def _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, chunk, LIM, INFO,
              feat, v, n, ne):
     B = X.shape[0]

@@ -47,6 +47,10 @@ OK, NONFINITE, SINGULAR, BOUND = 0, 1, 2, 3
 #: loops run across runs, not along a reduction) and would let LLVM rewrite the Cody-Waite reduction.
 SOA_FLAGS = dict(nogil=True, error_model="numpy", fastmath={"contract"})
 _inl = nb.njit(inline="always", **SOA_FLAGS)
+#: The group's advance and finish: compiled once (everything they call inlined, for LLVM's SLP
+#: vectorizer) and called from the thin parallel loop of the entries. Inlined into the prange body
+#: they made numba's parfor passes (liveness, copy propagation) run over the whole closed loop: minutes.
+_grp = nb.njit(cache=True, **SOA_FLAGS)
 
 
 @contextlib.contextmanager
@@ -135,7 +139,7 @@ def _stop(S, w, b, code, step, q, val, XO, X0, X, XN, TAU, MT, m, n, ms, Xo, MTo
         S[ix((TAU + j) * W + w)] = 0.0
 
 
-@_inl
+@_grp
 def _advance_group(S, T, CTW, i0, i1, n_steps, t0, dt, hold, robust, discrete, b0, fx, ACT, NOISE, tau_s, f_s, Xo, MTo,
                    status, steps, INFO, feat, v, n, ne):
     """Advance the W runs of one group (array ``S``) over steps [i0, i1) of the reference table ``T``.
@@ -157,7 +161,7 @@ def _advance_group(S, T, CTW, i0, i1, n_steps, t0, dt, hold, robust, discrete, b
     h2 = 0.5 * dt
     t_end = t0 + n_steps * dt
     current = thrusters = sensors = False
-    if feat:
+    if feat is not None:  # None: the features compiled out (numba prunes this branch)
         current, thrusters, sensors = fx.current, fx.k > 0, fx.sensors
     TU = TAPP if thrusters else TAU
     YO = Y if sensors else X
@@ -172,11 +176,11 @@ def _advance_group(S, T, CTW, i0, i1, n_steps, t0, dt, hold, robust, discrete, b
         row = 2 * (i - i0)
         t = t0 + i * dt
         _set_ref(S, T, row, RT, n)
-        if sensors:
+        if feat is not None and sensors:
             record_lanes(S, i, n, ne)
         tick = i % hold == 0
         if tick:
-            if sensors:
+            if feat is not None and sensors:
                 measure_lanes(S, i, i // hold, NOISE, b0, fx.B, n, ne)
             _trig(S, YO, TRIG, FL, v)
             law28(S, YO, robust, v, n, ne)
@@ -199,9 +203,9 @@ def _advance_group(S, T, CTW, i0, i1, n_steps, t0, dt, hold, robust, discrete, b
                                       status, steps, INFO)
                                 S[ix(FL * W + w)] = 0.0
                                 break
-            if thrusters:
+            if feat is not None and thrusters:
                 allocate_lanes(S, ACT, b0, fx.B, tau_s, f_s, n, ne)
-        if thrusters:
+        if feat is not None and thrusters:
             thrust_lanes(S, fx.k, n, ne)
         first = i == 0
         wgt = 0.5 * dt if (first or t >= t_end - 0.25 * dt) else dt
@@ -227,7 +231,7 @@ def _advance_group(S, T, CTW, i0, i1, n_steps, t0, dt, hold, robust, discrete, b
                     _set_ref(S, T, row + (s + 1) // 2, RT, n)
             if s > 0 or not tick or sensors:  # at a tick, stage 0's angles are the law's (but for a measurement)
                 _trig(S, XO, TRIG, FL, v)
-            if current:
+            if feat is not None and current:
                 rhs_current(S, XO, CTW, row + (s + 1) // 2, v, n, ne)
             else:
                 rhs_still(S, XO, v, n, ne)
@@ -281,7 +285,7 @@ def _advance_group(S, T, CTW, i0, i1, n_steps, t0, dt, hold, robust, discrete, b
                 S[ix((X + j) * W + w)] = S[ix((XN + j) * W + w)]
 
 
-@_inl
+@_grp
 def _finish_group(S, t0, dt, n_steps, b0, Xo, MTo, status, steps, n, ne):
     """Write the state and the finished metrics of the lanes still running after the last step."""
     PM, PMI, PDL, PDQ, PH, C, LIM, X0, X, XS, XN, K, TRIG, RT, RHS, AV, WV, TAUC, TAU, LV, SX, MT, FL, SZ = \
@@ -313,7 +317,7 @@ def _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo
         fill_table(t0, dt, i0, i1, ref, T, n)
         for g in nb.prange(G):
             nct = 0
-            if feat:
+            if feat is not None:
                 if fx.current:
                     nct = CT_ROWS * 6 * W
             CTW = np.empty(nct)
@@ -342,19 +346,19 @@ _PLAIN_DOC = """
 
 @_pjit
 def soaE6(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO):
-    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, 0, E6, 6,
+    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, None, E6, 6,
            6)
 
 
 @_pjit
 def soaH3(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO):
-    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, 0, H3, 3,
+    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, None, H3, 3,
            3)
 
 
 @_pjit
 def soaV3(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO):
-    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, 0, V3, 3,
+    _soa_v(WS, t0, dt, n_steps, hold, ref, robust, discrete, ENV, ACT, NOISE, Xo, MTo, status, steps, INFO, None, V3, 3,
            3)
 
 
