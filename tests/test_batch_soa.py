@@ -271,3 +271,11 @@ def test_discrete_integrator_in_the_planes_equals_the_scalar_batch():
         assert np.array_equal(status, stb) and np.array_equal(steps, spb), name
         _close(X, Xb)
         _close(MT[stb == 0], MTb[stb == 0])
+
+
+def test_batch_result_names_the_engine_that_ran(case3):
+    sc, plants = case3
+    auto = qv.simulate_batch(sc, plants[:3], dt=0.01, t_final=0.5, engine="auto")
+    scalar = qv.simulate_batch(sc, plants[:3], dt=0.01, t_final=0.5, engine="scalar")
+    assert auto.metadata["engine"] == "vectorized" and scalar.metadata["engine"] == "scalar"
+    _close(auto.final_state, scalar.final_state, 1e-11)

@@ -28,7 +28,7 @@ from quasivel.sim.references import VelocityReference
 from quasivel.sim.scenarios import scenario_from_dict
 from quasivel.sim.simulate import simulate_closed_loop
 
-fmpy = pytest.importorskip("fmpy", reason="FMPy is in the test extra: pip install -e .[test]")
+import fmpy  # noqa: E402  (the test extra installs it: a missing FMPy fails, it does not skip)
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,  # noqa: E402
@@ -235,8 +235,7 @@ def test_cosimulation_matches_the_python_loop_and_the_closed_loop_fmu(fmus, scen
 @pytest.mark.parametrize("key", ["case3", "cs2"])
 def test_cosimulation_matches_quasivel_run_with_the_discrete_integrator(scenarios, cosims, key):
     """``[controller] integrator = "discrete"``: quasivel run's loop is then the FMUs' loop."""
-    if "integrator" not in inspect.signature(simulate_closed_loop).parameters:
-        pytest.skip("simulate_closed_loop has no discrete integrator in this version")
+    assert "integrator" in inspect.signature(simulate_closed_loop).parameters
     sc = scenarios[key]
     discrete = dataclasses.replace(sc, options={**sc.options, "integrator": "discrete"})
     r = discrete.simulate(t_final=T_FINAL, log_every=round(sc.control_period / sc.options["dt"]))
@@ -341,8 +340,7 @@ def test_controller_is_the_law_at_its_inputs_and_refuses_nonfinite(fmus, scenari
 def test_wrapper_compiles_against_the_standard_headers(fmus, tmp_path):
     """The wrapper's own FMI 2.0 types agree with the standard's prototypes (FMPy ships fmi2Functions.h)."""
     headers = Path(fmpy.__file__).parent / "c-code"
-    if not (headers / "fmi2Functions.h").is_file():
-        pytest.skip(f"FMPy has no fmi2Functions.h in {headers}")
+    assert (headers / "fmi2Functions.h").is_file(), f"FMPy has no fmi2Functions.h in {headers}"
     for part in PARTS:
         d = tmp_path / part
         with zipfile.ZipFile(fmus[("case3", part)].path) as zf:

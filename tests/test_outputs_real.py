@@ -289,8 +289,7 @@ def test_compare_cli_prints_rms_and_thruster_saturation(tmp_path, monkeypatch):
 def _builtin(name):
     from quasivel.sim.scenarios import builtin_scenarios
 
-    if name not in builtin_scenarios():
-        pytest.skip(f"built-in scenario {name} not shipped yet")
+    assert name in builtin_scenarios(), f"the built-in scenario {name} is missing"
     return name
 
 

@@ -166,6 +166,11 @@ def test_features_off_match_the_kernel_before_issue_8():
     CPU or numba version the stored rows are compared to 1e-12 relative instead (the hash then may differ)."""
     stored = json.loads(FINGERPRINT.read_text())
     same_host = _host_matches(stored["_host"])
+    if not same_host:  # said in the output (-ra lists it), not weakened silently
+        import warnings
+
+        warnings.warn(f"host differs from the fingerprint's ({stored['_host']}): compared on the sampled rows to "
+                      "1e-12, not bit for bit", UserWarning, stacklevel=1)
     for key, want in stored["runs"].items():
         case, name = key.split("/")
         if "error" in want:

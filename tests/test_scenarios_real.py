@@ -262,8 +262,7 @@ NEW_BUILTINS = ("bluerov2_current", "case3_vertical", "hovercraft")
 
 @pytest.mark.parametrize("name", NEW_BUILTINS)
 def test_builtin_scenario_loads(name):
-    if name == "hovercraft" and name not in qv.builtin_scenarios():
-        pytest.skip("the hovercraft scenario not shipped yet")
+    assert name in qv.builtin_scenarios(), f"the built-in scenario {name} is missing"
     sc = qv.load_scenario(name)
     assert sc.name == name and sc.source.endswith(f"{name}.toml")
     if name == "bluerov2_current":
@@ -308,8 +307,7 @@ def test_bluerov2_current_end_to_end():
 
 def test_hovercraft_sways_with_push_only_fans():
     """The paper's fully actuated hovercraft: surge, sway and yaw tracked, the fans only push (f >= 0)."""
-    if "hovercraft" not in qv.builtin_scenarios():
-        pytest.skip("the hovercraft scenario not shipped yet")
+    assert "hovercraft" in qv.builtin_scenarios(), "the hovercraft scenario is missing"
     sc = qv.load_scenario("hovercraft")
     r = sc.simulate(t_final=20.0)
     assert np.abs(r.nu_d - r.nu)[r.t >= 10.0].max() < 1e-3

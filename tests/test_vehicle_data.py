@@ -88,7 +88,7 @@ def test_airship_geometry_mass_weight():
     assert d["mass"] == pytest.approx(m, rel=1e-12) == pytest.approx(18.375)  # paper's value
     # W and B are derived (W = m g, B = W: neutrally buoyant), so they follow the mass
     assert "weight" not in d and "buoyancy" not in d
-    v = pytest.importorskip("quasivel").load_vehicle("airship_as500")
+    v = __import__("quasivel").load_vehicle("airship_as500")
     close(v.weight, m * G)
     close(v.buoyancy, RHO_AIR * VOLUME * G)
     assert v.weight == v.buoyancy and v.weight_derived and v.buoyancy_derived
@@ -198,7 +198,7 @@ def test_underwater_scale_mass_weight_buoyancy():
     assert d["mass"] == 250.0
     close(REX_MASS * froude(lam, 1, 0, 0), 250.0, rtol=1e-12)
     assert "weight" not in d  # W = m g is derived and follows the mass; B = rho g V is given
-    close(pytest.importorskip("quasivel").load_vehicle("underwater_250").weight, 250.0 * G)
+    close(__import__("quasivel").load_vehicle("underwater_250").weight, 250.0 * G)
     close(d["buoyancy"], REX_RHO * G * REX_VOLUME * froude(lam, 0, 3, 0))
     close(d["buoyancy"], 2487.86)
     assert d["r_g"] == [0.0, 0.0, 0.0]
@@ -375,7 +375,7 @@ def test_every_number_has_a_source_comment(name):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_load_vehicle_validates(name):
-    quasivel = pytest.importorskip("quasivel")
+    quasivel = __import__("quasivel")
     d = load(name)
     v = quasivel.load_vehicle(name)
     n = d["dof"]

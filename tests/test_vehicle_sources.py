@@ -324,7 +324,7 @@ def test_cybership2_published_non_dissipative_region():
 
 
 # =============================================================== loaded by quasivel
-qv = pytest.importorskip("quasivel")
+qv = __import__("quasivel")
 
 
 def _load(name):

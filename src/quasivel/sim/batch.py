@@ -58,6 +58,9 @@ class BatchResult:
         :func:`quasivel.sim.metrics.tau_variation`), ``max_abs_s_xi_last_10s``, ``max_abs_z``; scalars of shape (B,):
         ``final_lyapunov``, ``max_lyapunov``. Computed on every step (nan for
         runs that did not finish).
+    metadata : dict
+        The batch's dt, horizon and the like; ``"engine"`` names the engine that ran it
+        (``"vectorized"`` or ``"scalar"``).
     """
 
     status: np.ndarray
@@ -333,13 +336,19 @@ def simulate_batch(
     """
     pb = pack_batch(scenario, plants, controllers=controllers, reference=reference, t_final=t_final, dt=dt,
                     control_period=control_period, nu0=nu0, eta0=eta0, environments=environments, sensors=sensors)
-    run_packed(pb, engine, chunk)
+    vectorized = run_packed(pb, engine, chunk)
     X, MT, status, steps, INFO, v, plane, meta = pb.X, pb.MT, pb.status, pb.steps, pb.INFO, pb.v, pb.plane, pb.meta
     n = 3 if v in (_kernel.H3, _kernel.V3) else 6
-    if v == _kernel.Q6:  # final states and quantities in the Euler layout
+    quat_names = {}
+    if v == _kernel.Q6:  # final states and quantities in the Euler layout; a quaternion entry keeps its own name
         X = np.column_stack([X[:, :3], _structures.euler_from_quat(X[:, 3:7]), X[:, 7:]])
-        euler_index = (_structures.quaternion_quantity(int(q))[0] for q in INFO[:, 0])
-        INFO[:, 0] = [3 if q is None else q for q in euler_index]  # a quaternion entry: named by phi's index
+        for b, q in enumerate(INFO[:, 0]):
+            index, name = _structures.quaternion_quantity(int(q))
+            if index is None:
+                quat_names[b] = name
+                INFO[b, 0] = 0
+            else:
+                INFO[b, 0] = index
     stopped = status != _kernel.OK
     MT[stopped] = np.nan
     return BatchResult(
@@ -348,6 +357,7 @@ def simulate_batch(
         final_state=X,
         metrics=_unpack_metrics(MT, n),
         stopped_at=steps * float(meta["dt"]),
-        quantity=np.array([quantity_name(n, int(q), plane) if s else "" for q, s in zip(INFO[:, 0], stopped)]),
-        metadata=dict(meta),
+        quantity=np.array([(quat_names.get(b) or quantity_name(n, int(q), plane)) if s else ""
+                           for b, (q, s) in enumerate(zip(INFO[:, 0], stopped))]),
+        metadata=dict(meta, engine="vectorized" if vectorized else "scalar"),
     )

@@ -14,13 +14,13 @@ Layouts (n the degrees of freedom, ne the length of eta: n, or 7 with a quaterni
 * the closed-loop state ``x = [eta (ne), nu (n), z (n)]`` (:func:`state_fields`);
 * the law ``c`` (:data:`LAW_FIELDS`, :func:`law_fields`, :func:`law_size`): the controller's model
   ``M, D_lin, D_quad`` (n x n), ``K_D`` (n x n), ``hydro = [W, B, r_g, r_b]`` (8), ``k_I``, ``Lambda``,
-  ``tau_max`` (n), ``kind`` (1: :data:`LAW28`, :data:`PID`, :data:`COMPUTED_TORQUE`, :data:`SMC`),
+  ``tau_max`` (n), ``kind`` (1: ``LAW28``, ``PID``, ``COMPUTED_TORQUE``, ``SMC``),
   the kind's gains ``g1, g2, g3`` (n), ``robust`` (1), ``beta``, ``phi`` (n) of (37), ``Upsilon_inv``
   (n x n);
 * a log row (:func:`log_fields`): ``[x, nu_d, tau_cmd, tau, L, f (k), f_cmd (k)]``;
-* the thrusters' structure ``Act`` (:func:`act_structure`, allocation methods :data:`METHODS`);
-* the per-run metrics (:func:`metrics_fields`): the per-axis blocks of :data:`AXIS_METRICS` (n each),
-  :data:`SCALAR_METRICS`, then the previous applied tau (n, working memory).
+* the thrusters' structure ``Act`` (``act_structure``, allocation methods ``METHODS``);
+* the per-run metrics (:func:`metrics_fields`): the per-axis blocks of ``AXIS_METRICS`` (n each),
+  ``SCALAR_METRICS``, then the previous applied tau (n, working memory).
 """
 
 from __future__ import annotations

@@ -297,9 +297,19 @@ def _run_local(ctx, chunks, workers, on_rows):
         while True:
             if pool is None:
                 pool = _new_pool(workers)
+            broken = False
             while len(pending) < (1 if isolate else 2 * workers) and (ch := next_chunk()) is not None:
-                pending[pool.submit(_run_chunk, ctx, ch)] = ch
+                try:
+                    pending[pool.submit(_run_chunk, ctx, ch)] = ch
+                except BrokenProcessPool:  # a worker died while the pool was being filled: ch never ran
+                    retry.appendleft(ch)
+                    broken = True
+                    break
             if not pending:
+                if broken:  # (a pool breaks only with work in flight; kept safe all the same)
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    pool = None
+                    continue
                 break
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             if not any(isinstance(f.exception(), BrokenProcessPool) for f in finished):
