@@ -35,12 +35,12 @@ print(len(r.status))
 
 #: (name, command, target wall s, target peak MB or None); the commands of the issue's table.
 ROWS = [
-    ("run_case3", [QV, "run", "case3", "--out", "{tmp}/out"], 10, None),
-    ("run_bluerov2_current", [QV, "run", "bluerov2_current", "--out", "{tmp}/out"], 15, 600),
-    ("compare_bluerov2_current", [QV, "compare", "bluerov2_current", "--out", "{tmp}/out"], 30, None),
+    ("run_case3", [QV, "run", "case3", "--out", "{tmp}/out-{run}"], 10, None),
+    ("run_bluerov2_current", [QV, "run", "bluerov2_current", "--out", "{tmp}/out-{run}"], 15, 600),
+    ("compare_bluerov2_current", [QV, "compare", "bluerov2_current", "--out", "{tmp}/out-{run}"], 30, None),
     ("batch_case3_1000", [PY, "-c", _BATCH], 45, None),
-    ("sweep_bluerov2_current_200", [QV, "sweep", "bluerov2_current", "--samples", "200", "--out",
-                                    "{tmp}/s.sqlite"], 60, 1500),
+    ("sweep_bluerov2_current_200", [QV, "sweep", "bluerov2_current", "--samples", "200", "--seed", "1", "--out",
+                                    "{tmp}/s-{run}.sqlite"], 60, 1500),
     ("warmup", [QV, "warmup"], 300, None),
 ]
 
@@ -70,9 +70,8 @@ def main():
         with tempfile.TemporaryDirectory(prefix="qv-cold-") as tmp:
             env = dict(os.environ, XDG_CACHE_HOME=str(Path(tmp) / "cache"), MPLBACKEND="Agg")
             env.pop("NUMBA_CACHE_DIR", None)
-            c = [a.format(tmp=tmp) for a in cmd]
-            cold = timed(c, env)
-            warm = timed(c, env)
+            cold = timed([a.format(tmp=tmp, run="cold") for a in cmd], env)
+            warm = timed([a.format(tmp=tmp, run="warm") for a in cmd], env)  # a new output: not a resume
         tgt = f"<= {t_wall} s" + (f", <= {t_mb} MB" if t_mb else "")
         met = cold[0] <= t_wall and (t_mb is None or cold[1] <= t_mb) and cold[2] == 0
         print(f"{name:30s} {cold[0]:8.1f} {cold[1]:8.0f} {warm[0]:8.1f} {warm[1]:8.0f}  {tgt} "

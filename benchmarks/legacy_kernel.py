@@ -396,7 +396,7 @@ def advance(x, i0, i1, n_steps, t0, dt, hold, log_every, p, c, T, tau_cmd, tau, 
             k += 1
         if use_metrics:
             sliding_xi(x, T, row, c, rhs, n)
-            accumulate(mt, t, t_end, dt, x, T, row, tau_cmd, tau, Lbox[0], rhs, i == 0, n)
+            accumulate(mt, t, t_end, dt, x, T, row, tau_cmd, tau, tau, Lbox[0], rhs, i == 0, n)  # tau = the clipped tau_cmd here
         if i == n_steps:
             break
         # classical RK4, tau held; stage s evaluated at xs with nu_d at t (row), t + dt/2 (row + 1),
