@@ -54,7 +54,6 @@ def test_packed_law_reads_back_field_by_field():
 def test_log_and_metrics_layouts_match_the_kernel():
     for n, ne, k in ((6, 6, 0), (6, 7, 8), (3, 3, 4)):
         assert layout.log_fields(n, ne, k)["size"] == _kernel.log_width(n, ne, k)
-        assert layout.state_fields(n, ne)["size"] == ne + 2 * n
     for n in (3, 6):
         m = layout.metrics_fields(n)
         assert m["size"] == _kernel_metrics.metrics_size(n)
@@ -68,6 +67,7 @@ def test_log_read_back_through_simulate():
     assert r.tau_cmd.shape == r.tau.shape == (len(r.t), 6)
     assert r.thrust.shape[1] == r.thrust_cmd.shape[1] == 8
     assert np.all(np.isfinite(r.lyapunov))
+    assert np.any(r.tau_cmd != r.tau)  # the command and the thrusters' applied force are separate columns
 
 
 def _imports(path: Path) -> list[str]:

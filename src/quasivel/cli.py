@@ -331,9 +331,9 @@ def cache_info():
     current = _cache.configure_numba_cache()
     entries = _cache.cache_entries()
     click.echo(f"base {_cache.default_cache_dir()}; this code's key {_cache.kernel_key()}")
-    for d, size, mtime in entries:
-        import datetime
+    import datetime
 
+    for d, size, mtime in entries:
         when = datetime.datetime.fromtimestamp(mtime).strftime("%Y-%m-%d %H:%M")
         click.echo(f"  {d.name:32s} {size / 1e6:8.1f} MB  last used {when}" + ("  (in use)" if str(d) == current else ""))
     if not entries:

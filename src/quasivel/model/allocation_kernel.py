@@ -33,9 +33,8 @@ them together to 1e-10):
   (pivoted Cholesky, one refinement step on the constraint residual) where that is verified to
   be accurate, else by a pivoted QR of ``W^-1/2 T_F^T`` (the NumPy form: ``numpy.linalg.lstsq``).
 
-Numba's cache tracks a function's own file only: a cached caller elsewhere is not recompiled when
-this file changes, nor this file when the tolerances it takes from :mod:`.allocation` change;
-clear the cache after editing them.
+The compiled cache's directory is keyed on this file and on :mod:`.allocation`, whose tolerances
+it takes (``quasivel._cache.kernel_key``), so an edit to either recompiles every caller.
 """
 
 from __future__ import annotations

@@ -12,8 +12,8 @@ arrays that numba compiles away), live by concept:
   (allocation and dynamics), the sensors' delay line;
 * :mod:`quasivel.sim._kernel_metrics`: the per-run metrics of a batch.
 
-(Inlined functions from those modules are compiled into the entry points here: after editing
-one, touch this file so that numba's disk cache recompiles.)
+(The cache directory is keyed on every one of these files, :mod:`quasivel._cache`: an edited
+block recompiles every entry.)
 
 The closed-loop state is explicit: ``x = [eta (ne), nu (n), z (n)]`` (ne = n, or 7 with a
 quaternion), described once by :func:`state_layout`; the controller's and the actuators' memory
@@ -229,10 +229,10 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, 
     ``lim`` (module docstring). Returns ``(status, step, k)``: ``step`` is the number of steps
     done when the run stopped; ``info`` names the component that stopped it.
 
-    ``clk`` is :data:`Clock`. ``feat`` (a compile-time constant 0 or 1, like ``v``; an int, not a
-    bool, because numba's parfor lowering confuses a literal True with the constant 1) says whether the
+    ``clk`` is :data:`Clock`. ``feat`` (``None`` or 1, a compile-time constant like ``v``: numba prunes
+    a branch on ``feat is not None`` by type, not one on a literal 0) says whether the
     real-vehicle features (current, thrusters, sensors, discrete integrator, feed-forward) may be
-    on: with ``feat`` False their branches are folded away and the loop is the paper's closed
+    on: with ``feat`` None their branches are pruned and the loop is the paper's closed
     loop alone, as fast as the kernel before them (``benchmarks/run.py --only 9``); with ``feat``
     True each is on where its structure is non-empty (or its flag set).
     """
@@ -392,7 +392,7 @@ _RUN_DOC = """Integrate a closed loop of variant {v} from ``x`` (updated in plac
     """
 
 _PLAIN_DOC = """
-    This entry has the real-vehicle features compiled out (:func:`advance`'s ``feat`` False):
+    This entry has the real-vehicle features compiled out (:func:`advance`'s ``feat`` None):
     ``env``, ``act`` and ``sens`` are ignored and must be empty, ``flags`` zero.
     """
 

@@ -5,9 +5,8 @@ Layout of the metrics array ``mt`` (:func:`metrics_size` entries): the per-axis 
 :data:`AXIS_METRICS`, each ``n`` wide, then :data:`SCALAR_METRICS`, then the previous
 sample's applied tau (``n``, working memory of the total variation).
 
-These building blocks are inlined into the entry points of :mod:`quasivel.sim._kernel`.
-numba's on-disk cache keys an entry point on its own module's source only: after editing
-this file, touch ``_kernel.py`` (or clear the cache) so that the entry points recompile.
+These building blocks are called from the entry points of :mod:`quasivel.sim._kernel`; the
+cache directory is keyed on this file too (:mod:`quasivel._cache`), so an edit recompiles them.
 """
 
 from __future__ import annotations

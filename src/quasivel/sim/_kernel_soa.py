@@ -147,8 +147,8 @@ def _advance_group(S, T, CTW, i0, i1, n_steps, t0, dt, hold, robust, discrete, b
     The scalar kernel's step (:func:`quasivel.sim._kernel.advance`) lane by lane: the sensors'
     record; at a control tick the measurement, the law and its bound, the allocation; the
     thrusters; the sample, the discrete integrator, RK4 with tau held, the bounds and the pitch
-    singularity at the step's end. A lane that stops is reported and masked. ``feat`` (a
-    compile-time 0 or 1) compiles the real-vehicle features in; ``fx`` (:data:`Features`) says
+    singularity at the step's end. A lane that stops is reported and masked. ``feat`` (None or 1,
+    compile-time; None prunes them) compiles the real-vehicle features in; ``fx`` (:data:`Features`) says
     which are on, ``CTW`` is the block's current table (:func:`fill_current_lanes`), ``ACT`` the
     runs' thrusters, ``NOISE`` their measurement offsets (B x ticks x 2n), ``tau_s`` and ``f_s``
     the allocation's scratch.

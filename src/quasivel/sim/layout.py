@@ -11,7 +11,7 @@ to these tables.
 
 Layouts (n the degrees of freedom, ne the length of eta: n, or 7 with a quaternion; k thrusters):
 
-* the closed-loop state ``x = [eta (ne), nu (n), z (n)]`` (:func:`state_fields`);
+* the closed-loop state ``x = [eta (ne), nu (n), z (n)]`` (``state_layout``, by variant);
 * the law ``c`` (:data:`LAW_FIELDS`, :func:`law_fields`, :func:`law_size`): the controller's model
   ``M, D_lin, D_quad`` (n x n), ``K_D`` (n x n), ``hydro = [W, B, r_g, r_b]`` (8), ``k_I``, ``Lambda``,
   ``tau_max`` (n), ``kind`` (1: ``LAW28``, ``PID``, ``COMPUTED_TORQUE``, ``SMC``),
@@ -31,7 +31,7 @@ from ._kernel_metrics import AXIS_METRICS, SCALAR_METRICS, metrics_size
 from ._structures import METHODS, act_structure
 
 __all__ = ["LAW28", "PID", "COMPUTED_TORQUE", "SMC", "LAW_KINDS", "LAW_FIELDS", "law_fields", "law_size",
-           "law_offsets", "state_fields", "log_fields", "metrics_fields", "AXIS_METRICS", "SCALAR_METRICS",
+           "law_offsets", "state_layout", "log_fields", "metrics_fields", "AXIS_METRICS", "SCALAR_METRICS",
            "metrics_size", "bounds_size", "log_width", "n_log_samples", "state_size", "METHODS", "act_structure"]
 
 #: The law kinds by name.
@@ -65,9 +65,7 @@ def law_fields(n: int) -> dict[str, slice]:
     n : int
         Degrees of freedom.
     """
-    d = _slices(LAW_FIELDS, n)
-    d["size"] = int(d.pop("size"))
-    return d
+    return _slices(LAW_FIELDS, n)
 
 
 def law_size(n: int) -> int:
@@ -95,22 +93,6 @@ def law_offsets(n: int) -> tuple[int, ...]:
                                       "robust", "beta", "phi", "Upsilon_inv"))
 
 
-def state_fields(n: int, ne: int | None = None) -> dict[str, slice]:
-    """The slices of ``eta``, ``nu`` and ``z`` in the closed-loop state, and ``"size"``.
-
-    Parameters
-    ----------
-    n : int
-        Degrees of freedom.
-    ne : int, optional
-        Length of eta (default n; 7 with a quaternion).
-    """
-    ne = n if ne is None else ne
-    d = _slices((("eta", ne), ("nu", n), ("z", n)), n)
-    d["size"] = int(d.pop("size"))
-    return d
-
-
 def log_fields(n: int, ne: int | None = None, k: int = 0) -> dict[str, slice]:
     """The slices of a log row ``[eta, nu, z, nu_d, tau_cmd, tau, L, f, f_cmd]``, and ``"size"``.
 
@@ -124,10 +106,8 @@ def log_fields(n: int, ne: int | None = None, k: int = 0) -> dict[str, slice]:
         Thrusters (0: no thrust columns).
     """
     ne = n if ne is None else ne
-    d = _slices((("eta", ne), ("nu", n), ("z", n), ("nu_d", n), ("tau_cmd", n), ("tau", n), ("lyapunov", 1),
-                 ("thrust", k), ("thrust_cmd", k)), n)
-    d["size"] = int(d.pop("size"))
-    return d
+    return _slices((("eta", ne), ("nu", n), ("z", n), ("nu_d", n), ("tau_cmd", n), ("tau", n), ("lyapunov", 1),
+                    ("thrust", k), ("thrust_cmd", k)), n)
 
 
 def metrics_fields(n: int) -> dict[str, slice]:
@@ -139,6 +119,4 @@ def metrics_fields(n: int) -> dict[str, slice]:
         Degrees of freedom.
     """
     fields = [(name, "n") for name in AXIS_METRICS] + [(name, 1) for name in SCALAR_METRICS] + [("tau_prev", "n")]
-    d = _slices(fields, n)
-    d["size"] = int(d.pop("size"))
-    return d
+    return _slices(fields, n)
