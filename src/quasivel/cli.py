@@ -283,6 +283,8 @@ main.add_lazy_command("robust-bound", ".studies.robust_cli:robust_bound_cmd",
                       "beta to OUT.")
 main.add_lazy_command("codegen", ".codegen.cli:codegen",
                       "Write SCENARIO's control law as dependency-free C99: OUT/qv_law.h and OUT/qv_law.c.")
+main.add_lazy_command("ros2", ".ros2.cli:ros2",
+                      "ROS 2 nodes: the scenario's controller and its simulated plant (needs quasivel[ros2]).")
 main.add_lazy_command("fmu", ".codegen.fmu_cli:fmu",
                       "Build SCENARIO's plant, controller or closed loop as an FMI 2.0 co-simulation FMU (linux64).")
 

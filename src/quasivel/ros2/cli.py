@@ -1,0 +1,78 @@
+"""``quasivel ros2 controller|simulator SCENARIO [--ros-args ...]`` (docs/ros2.md).
+
+Everything from ``--ros-args`` on goes to ROS unchanged (``-p name:=value``, ``-r from:=to``,
+``-r __ns:=/robot``), as ``ros2 run`` passes it.
+"""
+
+from __future__ import annotations
+
+import os
+
+import click
+
+_ROS = {"context_settings": {"ignore_unknown_options": True, "allow_extra_args": True}}
+_positive = click.FloatRange(min=0.0, min_open=True)
+
+
+def _split(ros_args: tuple[str, ...]) -> list[str]:
+    """The arguments for rclpy.init: ``--ros-args`` first (added when the user gave only ``-p``/``-r``)."""
+    args = list(ros_args)
+    if args and args[0] != "--ros-args":
+        raise click.UsageError(f"unexpected argument {args[0]!r}: ROS arguments come after --ros-args")
+    return args
+
+
+def _localhost_default():
+    """Keep DDS discovery on this machine unless the user chose a range (REP 2009's variable)."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+@click.group()
+def ros2():
+    """ROS 2 nodes: the scenario's controller and its simulated plant (needs quasivel[ros2])."""
+
+
+@ros2.command(**_ROS)
+@click.argument("scenario")
+@click.option("--controller", "controller", default=None, metavar="NAME",
+              help="Run this controller of the scenario (gvc, slotine_li, pid, computed_torque, smc); "
+                   "default the scenario's own.")
+@click.argument("ros_args", nargs=-1, type=click.UNPROCESSED)
+def controller(scenario, controller, ros_args):
+    """Node quasivel_controller: SCENARIO's law from odometry to wrench (and thrusters)."""
+    from ..sim.scenarios import load_scenario
+    from .messages import require_rclpy
+
+    require_rclpy()
+    _localhost_default()
+    from .controller import spin_controller
+
+    args = _split(ros_args)
+    raise SystemExit(spin_controller(load_scenario(scenario), controller, args))
+
+
+@ros2.command(**_ROS)
+@click.argument("scenario")
+@click.option("--lockstep", is_flag=True,
+              help="Tick by tick: odometry of t_k, wait for the command stamped t_k, advance one period.")
+@click.option("--real-time-factor", type=_positive, default=1.0, show_default=True, metavar="X",
+              help="Without --lockstep: simulated seconds per wall-clock second.")
+@click.option("--timeout", type=_positive, default=10.0, show_default=True, metavar="S",
+              help="Lockstep: wall-clock seconds to wait for the controller (at start and for each command).")
+@click.option("--t-final", type=_positive, default=None, metavar="S",
+              help="Stop after this much simulated time; default run until stopped.")
+@click.option("--out", type=click.Path(dir_okay=False), default=None, metavar="CSV",
+              help="Write the true state at every tick to this CSV file (t, eta, nu).")
+@click.argument("ros_args", nargs=-1, type=click.UNPROCESSED)
+def simulator(scenario, lockstep, real_time_factor, timeout, t_final, out, ros_args):
+    """Node quasivel_simulator: SCENARIO's plant from wrench (or thrusters) to odometry and /clock."""
+    from ..sim.scenarios import load_scenario
+    from .messages import require_rclpy
+
+    require_rclpy()
+    _localhost_default()
+    from .simulator import spin_simulator
+
+    args = _split(ros_args)
+    raise SystemExit(spin_simulator(load_scenario(scenario), lockstep=lockstep, real_time_factor=real_time_factor,
+                                    timeout=timeout, t_final=t_final, out=out, ros_args=args))

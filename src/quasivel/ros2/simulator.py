@@ -1,0 +1,263 @@
+"""The node ``quasivel_simulator``: a scenario's plant on ROS 2 topics (docs/ros2.md).
+
+The plant is :class:`quasivel.sim.stepper.PlantStepper` (current, thrusters with their dynamics,
+sensors with their noise, bias and delay). Out: ``odometry`` (``nav_msgs/Odometry``, the sensor
+model's measurement, once per control period), ``odometry/truth`` (the true state) and ``/clock``
+(``rosgraph_msgs/Clock``, the simulated time). In: ``thrusters`` (``std_msgs/Float64MultiArray``, N)
+for a vehicle with allocation, else ``wrench`` (``geometry_msgs/WrenchStamped``); with allocation
+a ``wrench`` is allocated here when no thruster command came.
+
+* lockstep: publish the odometry of tick k stamped ``t_k = k h`` (and ``/clock`` at ``t_k``), wait for
+  the command stamped ``t_k`` (``WrenchStamped``'s header; a ``thrusters`` message after the
+  odometry of tick k counts for tick k), hold it over ``[t_k, t_k + h)``, advance. A controller that
+  does not answer within ``timeout`` seconds stops the simulator with a one-line error.
+* real time (``real_time_factor`` X): a wall-clock timer at ``h / X``; the last command is held, zero
+  after ``command_timeout`` simulated seconds without one.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+
+import numpy as np
+
+from ..errors import ConfigError, QuasivelError, SimulationError
+from ..sim.stepper import PlantStepper
+from . import frames, messages
+
+__all__ = ["SimulatorNode", "spin_simulator", "PARAMETERS"]
+
+#: The node's parameters: name -> (default, description).
+PARAMETERS = {
+    "convention": ("enu_flu", "frames of the messages: 'enu_flu' (REP 103) or 'ned_frd' (Fossen)"),
+    "world_frame": ("world", "header.frame_id of odometry"),
+    "body_frame": ("base_link", "child_frame_id of odometry"),
+    "command_timeout": (None, "real time: hold the last command this long (simulated s), then zero; default 5 periods"),
+}
+
+
+class ControllerTimeout(QuasivelError):
+    """In lockstep, no command came for a tick within the timeout."""
+
+
+class SimulatorNode:
+    """The ``quasivel_simulator`` node of a scenario (run with :func:`spin_simulator`)."""
+
+    def __init__(self, scenario, *, lockstep: bool, real_time_factor: float = 1.0, timeout: float = 10.0,
+                 t_final: float | None = None, out: str | None = None):
+        messages.require_rclpy()
+        from rclpy.node import Node
+        from rcl_interfaces.msg import ParameterDescriptor
+        from geometry_msgs.msg import WrenchStamped
+        from nav_msgs.msg import Odometry
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Float64MultiArray
+
+        for key, value in (("--real-time-factor", real_time_factor), ("--timeout", timeout)):
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"must be a finite number > 0, got {value!r}", source=key)
+        self.scenario = scenario
+        self.stepper = PlantStepper.from_scenario(scenario)
+        self.plane = messages.plane_of(scenario.plant)
+        self.lockstep, self.rtf, self.timeout = lockstep, float(real_time_factor), float(timeout)
+        self.t_final = t_final
+        self.node = Node("quasivel_simulator")
+        for name, (default, description) in PARAMETERS.items():
+            if name == "command_timeout":
+                default = 5.0 * self.stepper.period
+            self.node.declare_parameter(name, default, ParameterDescriptor(description=description))
+        get = lambda name: self.node.get_parameter(name).value  # noqa: E731
+        self.convention = frames.check_convention(get("convention")) if get("convention") in frames.CONVENTIONS \
+            else self._bad("convention", get("convention"))
+        self.world_frame, self.body_frame = get("world_frame"), get("body_frame")
+        self.command_timeout = float(get("command_timeout"))
+        self._Odometry, self._Clock = Odometry, Clock
+        self.pub_odom = self.node.create_publisher(Odometry, "odometry", 10)
+        self.pub_truth = self.node.create_publisher(Odometry, "odometry/truth", 10)
+        self.pub_clock = self.node.create_publisher(Clock, "/clock", 10)
+        self.node.create_subscription(WrenchStamped, "wrench", self._on_wrench, 10)
+        if self.stepper.allocation:
+            self.node.create_subscription(Float64MultiArray, "thrusters", self._on_thrusters, 10)
+        self._period_ns = round(self.stepper.period * 1e9)
+        # the last wrench: (its stamp, tau, the simulated time it arrived at); the last thrusters message:
+        # (the tick whose odometry it followed, the stamp of the wrench before it, f_cmd, its arrival time)
+        self._wrench = self._thrust = None
+        self._tick_sent, self._sent_ns = -1, 0
+        self._writer = self._file = None
+        if out:
+            self._file = open(out, "w", newline="")
+            self._writer = csv.writer(self._file)
+            n = scenario.plant.dof
+            names = _state_names(n, self.plane)
+            self._writer.writerow(["t", *names])
+
+    def _bad(self, name, value):
+        raise ConfigError(f"must be one of {', '.join(frames.CONVENTIONS)}, got {value!r}", source="--ros-args",
+                          key=name)
+
+    # ------------------------------------------------------------------ inputs
+    def _on_wrench(self, msg):
+        try:
+            tau = messages.wrench_to_tau(msg, self.convention, self.plane)
+        except ValueError as exc:
+            self.node.get_logger().error(f"{exc}: ignored")
+            return
+        self._wrench = (messages.stamp_ns(msg.header.stamp), tau, self._sent_ns)
+
+    def _on_thrusters(self, msg):
+        f = np.array(msg.data, dtype=float)
+        if f.shape != self.stepper.f.shape or not np.all(np.isfinite(f)):
+            self.node.get_logger().error(f"thrusters: need {self.stepper.f.size} finite numbers (N), got "
+                                         f"{len(msg.data)}: ignored")
+            return
+        self._thrust = (self._tick_sent, None if self._wrench is None else self._wrench[0], f, self._sent_ns)
+
+    # ------------------------------------------------------------------ outputs
+    def _publish_state(self):
+        st = self.stepper
+        t_ns = st.tick * self._period_ns
+        clock = self._Clock()
+        messages.to_stamp(t_ns, clock.clock)
+        self.pub_clock.publish(clock)
+        eta, nu = st.truth()
+        if self._writer is not None:
+            self._writer.writerow([repr(st.t), *(repr(float(v)) for v in eta), *(repr(float(v)) for v in nu)])
+        for pub, (e, v), q in ((self.pub_truth, (eta, nu), st.quaternion), (self.pub_odom, st.measurement(), None)):
+            msg = self._Odometry()
+            messages.to_stamp(t_ns, msg.header.stamp)
+            msg.header.frame_id, msg.child_frame_id = self.world_frame, self.body_frame
+            pub.publish(messages.state_to_odometry(msg, e, v, self.convention, self.plane, q))
+        self._tick_sent, self._sent_ns = st.tick, t_ns
+        return t_ns
+
+    def _command_for(self, tick, t_ns):
+        """The command of this tick if it has come: ("f", f_cmd) or ("tau", tau), else None."""
+        th = self._thrust
+        if self.stepper.allocation and th is not None and th[0] == tick and th[1] in (None, t_ns):
+            return ("f", th[2])
+        if self._wrench is not None and self._wrench[0] == t_ns:
+            return ("tau", self._wrench[1])
+        return None
+
+    def _apply(self, cmd):
+        kind, value = cmd
+        if kind == "f":
+            self.stepper.advance(f_cmd=value)
+        else:
+            self.stepper.advance(tau=value)
+
+    def _done(self):
+        return self.t_final is not None and self.stepper.t >= self.t_final - 0.5 * self.stepper.dt
+
+    # ------------------------------------------------------------------ the loops
+    def run_lockstep(self, rclpy):
+        """Tick by tick until ``t_final`` (or forever); raises ControllerTimeout when no command comes."""
+        st = self.stepper
+        self._wait_for_controller(rclpy)
+        while rclpy.ok():
+            tick = st.tick
+            t_ns = self._publish_state()
+            if self._done():
+                break
+            deadline = time.monotonic() + self.timeout
+            resend = time.monotonic() + 0.5
+            cmd = None
+            while cmd is None:
+                rclpy.spin_once(self.node, timeout_sec=0.05)
+                cmd = self._command_for(tick, t_ns)
+                now = time.monotonic()
+                if cmd is None and now > deadline:
+                    raise ControllerTimeout(
+                        f"lockstep: no command for t = {t_ns * 1e-9:g} s within --timeout {self.timeout:g} s: is "
+                        f"quasivel_controller running with trigger = odometry on the same topics and ROS_DOMAIN_ID?")
+                if cmd is None and now > resend:  # a message lost at start-up: the controller answers a repeat alike
+                    self._publish_state()
+                    resend = now + 0.5
+            self._apply(cmd)
+
+    def _wait_for_controller(self, rclpy):
+        deadline = time.monotonic() + self.timeout
+        while rclpy.ok() and (self.pub_odom.get_subscription_count() == 0
+                              or self.node.count_publishers("wrench") + self.node.count_publishers("thrusters") == 0):
+            if time.monotonic() > deadline:
+                raise ControllerTimeout(f"lockstep: no controller subscribed to odometry within --timeout "
+                                        f"{self.timeout:g} s (same ROS_DOMAIN_ID and topics?)")
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def run_real_time(self, rclpy):
+        """A wall-clock timer at h / X; the last command held, zero after ``command_timeout``."""
+        st = self.stepper
+        zero = ("f", np.zeros_like(st.f)) if st.allocation else ("tau", np.zeros(st.n))
+
+        def tick():
+            t_ns = self._publish_state()
+            cmd, at = zero, None
+            if st.allocation and self._thrust is not None:
+                cmd, at = ("f", self._thrust[2]), self._thrust[3]
+            elif self._wrench is not None:
+                cmd, at = ("tau", self._wrench[1]), self._wrench[2]
+            if at is None or (t_ns - at) * 1e-9 > self.command_timeout:
+                cmd = zero
+            self._apply(cmd)
+            if self._done():
+                raise _Finished
+
+        period = st.period / self.rtf
+        next_t = time.monotonic()
+        try:
+            while rclpy.ok():
+                tick()
+                next_t += period
+                while True:
+                    left = next_t - time.monotonic()
+                    rclpy.spin_once(self.node, timeout_sec=max(left, 0.0))
+                    if left <= 0:
+                        break
+        except _Finished:
+            pass
+
+    def close(self):
+        if self._file is not None:
+            self._file.close()
+
+
+class _Finished(Exception):
+    pass
+
+
+def _state_names(n, plane):
+    if plane is None:
+        return ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]
+    if plane == "horizontal":
+        return ["x", "y", "psi", "u", "v", "r"]
+    return ["x", "z", "theta", "u", "w", "q"]
+
+
+def spin_simulator(scenario, *, lockstep=False, real_time_factor=1.0, timeout=10.0, t_final=None, out=None,
+                   ros_args=()) -> int:
+    """Run the node (lockstep or real time) until ``t_final``, Ctrl-C or ROS's shutdown; returns 0."""
+    rclpy = messages.require_rclpy()
+    rclpy.init(args=["quasivel_simulator", *ros_args])
+    sim = None
+    try:
+        sim = SimulatorNode(scenario, lockstep=lockstep, real_time_factor=real_time_factor, timeout=timeout,
+                            t_final=t_final, out=out)
+        mode = "lockstep" if lockstep else f"real time x{real_time_factor:g}"
+        sim.node.get_logger().info(f"{scenario.name}: {scenario.plant.name}, {mode}, h = {sim.stepper.period:g} s, "
+                                   f"convention = {sim.convention}")
+        if lockstep:
+            sim.run_lockstep(rclpy)
+        else:
+            sim.run_real_time(rclpy)
+    except KeyboardInterrupt:
+        pass
+    except SimulationError:
+        raise
+    finally:
+        if sim is not None:
+            sim.close()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
