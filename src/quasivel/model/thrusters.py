@@ -212,5 +212,6 @@ def thrust_step(f, f_cmd, dt, time_constant, rate_limit, f_min, f_max) -> np.nda
     f_lag = np.where(T_c > 0, f_cmd + (f - f_cmd) * decay, f_cmd)
     step = np.asarray(rate_limit, dtype=float) * dt
     change = f_lag - f
-    f_rate = np.where(np.abs(change) <= step, f_lag, f + np.sign(change) * step)
+    with np.errstate(invalid="ignore"):  # sign(0) * inf in the branch np.where does not take
+        f_rate = np.where(np.abs(change) <= step, f_lag, f + np.sign(change) * step)
     return np.clip(f_rate, f_min, f_max)

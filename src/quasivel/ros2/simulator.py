@@ -77,9 +77,9 @@ class SimulatorNode:
         self.pub_odom = self.node.create_publisher(Odometry, "odometry", 10)
         self.pub_truth = self.node.create_publisher(Odometry, "odometry/truth", 10)
         self.pub_clock = self.node.create_publisher(Clock, "/clock", 10)
-        self.node.create_subscription(WrenchStamped, "wrench", self._on_wrench, 10)
+        self._subs = [self.node.create_subscription(WrenchStamped, "wrench", self._on_wrench, 10)]
         if self.stepper.allocation:
-            self.node.create_subscription(Float64MultiArray, "thrusters", self._on_thrusters, 10)
+            self._subs.append(self.node.create_subscription(Float64MultiArray, "thrusters", self._on_thrusters, 10))
         self._period_ns = round(self.stepper.period * 1e9)
         # the last wrench: (its stamp, tau, the simulated time it arrived at); the last thrusters message:
         # (the tick whose odometry it followed, the stamp of the wrench before it, f_cmd, its arrival time)
@@ -118,9 +118,6 @@ class SimulatorNode:
     def _publish_state(self):
         st = self.stepper
         t_ns = st.tick * self._period_ns
-        clock = self._Clock()
-        messages.to_stamp(t_ns, clock.clock)
-        self.pub_clock.publish(clock)
         eta, nu = st.truth()
         if self._writer is not None:
             self._writer.writerow([repr(st.t), *(repr(float(v)) for v in eta), *(repr(float(v)) for v in nu)])
@@ -130,6 +127,9 @@ class SimulatorNode:
             msg.header.frame_id, msg.child_frame_id = self.world_frame, self.body_frame
             pub.publish(messages.state_to_odometry(msg, e, v, self.convention, self.plane, q))
         self._tick_sent, self._sent_ns = st.tick, t_ns
+        clock = self._Clock()  # after the odometry: a controller on simulated time sees tick k's odometry first
+        messages.to_stamp(t_ns, clock.clock)
+        self.pub_clock.publish(clock)
         return t_ns
 
     def _command_for(self, tick, t_ns):
@@ -137,6 +137,8 @@ class SimulatorNode:
         th = self._thrust
         if self.stepper.allocation and th is not None and th[0] == tick and th[1] in (None, t_ns):
             return ("f", th[2])
+        if self.stepper.allocation and self._subs[1].get_publisher_count() > 0:
+            return None  # a controller that sends thrust commands: wait for them, not for its wrench
         if self._wrench is not None and self._wrench[0] == t_ns:
             return ("tau", self._wrench[1])
         return None
@@ -177,11 +179,18 @@ class SimulatorNode:
                     resend = now + 0.5
             self._apply(cmd)
 
-    def _wait_for_controller(self, rclpy):
+    def _connected(self) -> bool:
+        """A controller is subscribed to our odometry and we to its commands (both directions matched)."""
+        return self.pub_odom.get_subscription_count() > 0 and any(s.get_publisher_count() > 0 for s in self._subs)
+
+    def _wait_for_controller(self, rclpy, required=True):
         deadline = time.monotonic() + self.timeout
-        while rclpy.ok() and (self.pub_odom.get_subscription_count() == 0
-                              or self.node.count_publishers("wrench") + self.node.count_publishers("thrusters") == 0):
+        while rclpy.ok() and not self._connected():
             if time.monotonic() > deadline:
+                if not required:
+                    self.node.get_logger().warning(f"no controller connected within --timeout {self.timeout:g} s: "
+                                                   "starting anyway, with zero command")
+                    return
                 raise ControllerTimeout(f"lockstep: no controller subscribed to odometry within --timeout "
                                         f"{self.timeout:g} s (same ROS_DOMAIN_ID and topics?)")
             rclpy.spin_once(self.node, timeout_sec=0.05)
@@ -191,19 +200,32 @@ class SimulatorNode:
         st = self.stepper
         zero = ("f", np.zeros_like(st.f)) if st.allocation else ("tau", np.zeros(st.n))
 
+        wall = st.period / self.rtf
+
         def tick():
+            tick_k = st.tick
             t_ns = self._publish_state()
-            cmd, at = zero, None
-            if st.allocation and self._thrust is not None:
-                cmd, at = ("f", self._thrust[2]), self._thrust[3]
-            elif self._wrench is not None:
-                cmd, at = ("tau", self._wrench[1]), self._wrench[2]
-            if at is None or (t_ns - at) * 1e-9 > self.command_timeout:
-                cmd = zero
-            self._apply(cmd)
             if self._done():
                 raise _Finished
+            # a controller that answers within half a (wall-clock) period gets its command applied at t_k,
+            # as in lockstep; a slower one's last command is held
+            give_up = time.monotonic() + 0.5 * wall
+            while self._command_for(tick_k, t_ns) is None and time.monotonic() < give_up:
+                rclpy.spin_once(self.node, timeout_sec=max(0.0, min(0.002, give_up - time.monotonic())))
+            cmd = self._command_for(tick_k, t_ns)
+            if cmd is None:  # late: the last command held, zero once it is older than command_timeout
+                self.late += 1
+                cmd, at = zero, None
+                if st.allocation and self._thrust is not None:
+                    cmd, at = ("f", self._thrust[2]), self._thrust[3]
+                elif self._wrench is not None:
+                    cmd, at = ("tau", self._wrench[1]), self._wrench[2]
+                if at is None or (t_ns - at) * 1e-9 > self.command_timeout:
+                    cmd = zero
+            self._apply(cmd)
 
+        self.late = 0
+        self._wait_for_controller(rclpy, required=False)  # the clock starts when a controller is there
         period = st.period / self.rtf
         next_t = time.monotonic()
         try:
@@ -217,6 +239,9 @@ class SimulatorNode:
                         break
         except _Finished:
             pass
+        if self.late:
+            self.node.get_logger().warning(f"{self.late} of {st.tick} ticks without their own command within half a "
+                                           "period: the last one was held")
 
     def close(self):
         if self._file is not None:
