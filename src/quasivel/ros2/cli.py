@@ -76,3 +76,25 @@ def simulator(scenario, lockstep, real_time_factor, timeout, t_final, out, ros_a
     args = _split(ros_args)
     raise SystemExit(spin_simulator(load_scenario(scenario), lockstep=lockstep, real_time_factor=real_time_factor,
                                     timeout=timeout, t_final=t_final, out=out, ros_args=args))
+
+
+def parameter_reference() -> str:
+    """The Markdown tables of both nodes' parameters, from the ones they declare (docs/ros2.md holds this text)."""
+    from . import controller as c, simulator as s
+
+    lines = []
+    for node, table in (("quasivel_controller", c.PARAMETERS), ("quasivel_simulator", s.PARAMETERS)):
+        lines += [f"#### `{node}`", "", "| parameter | default | meaning |", "|---|---|---|"]
+        for name, (default, text) in table.items():
+            lines.append(f"| `{name}` | `{default!r}` | {text} |")
+        if node == "quasivel_controller":
+            for field, text in c.GAIN_DOCS.items():
+                lines.append(f"| `{field}` | the scenario's | {text} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+@ros2.command("parameters")
+def parameters():
+    """Print the nodes' ROS parameters as Markdown (the reference in docs/ros2.md)."""
+    click.echo(parameter_reference())

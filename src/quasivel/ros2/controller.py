@@ -32,7 +32,7 @@ from .law_loop import LawLoop
 __all__ = ["ControllerNode", "PARAMETERS", "spin_controller"]
 
 #: The node's parameters other than the gains: name -> (default, description). The gains are
-#: added per controller (:meth:`ControllerNode._gain_parameters`); docs/ros2.md lists them all.
+#: added per controller (``_gain_fields``); docs/ros2.md lists them all.
 PARAMETERS = {
     "trigger": ("timer", "when to compute: 'timer' (at the period) or 'odometry' (one command per odometry message)"),
     "convention": ("enu_flu", "frames of the messages: 'enu_flu' (REP 103) or 'ned_frd' (Fossen)"),
@@ -43,6 +43,15 @@ PARAMETERS = {
 }
 
 _GAIN_PARAM = {"boundary_layer": "phi"}  # a controller field -> its ROS parameter name
+
+#: The gain parameters (double arrays, one entry per DOF), by controller: checked by the controller's own
+#: constructor when set (a refused value keeps the old one).
+GAIN_DOCS = {
+    "k_D, k_I, Lambda": "GVC and Slotine-Li: the gains of (13)-(17), each > 0",
+    "beta, phi": "GVC and Slotine-Li: the robust term of (37) and its boundary layer, each >= 0; `[]` for none",
+    "K_P, K_I (, K_D)": "pid, computed_torque: their gain vectors (`quasivel show` / docs/scenarios.md)",
+    "Lambda, K, phi": "smc: the sliding surface, the switching gain and the boundary layer",
+}
 
 
 def _gain_fields(controller) -> list[str]:
