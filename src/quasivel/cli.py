@@ -114,9 +114,12 @@ def main():
               help="Log every N-th step (the last is always logged); default the scenario's log_every (1).")
 @click.option("--no-plots", is_flag=True, help="Skip the figures: the PNG files and report.html.")
 @click.option("--format", "formats", default="csv", show_default=True, metavar="LIST",
-              help="Trajectory files to write, a comma list of csv, mat (MATLAB 5, scipy.io.loadmat) "
-                   "and parquet: OUT/trajectory.<format> each.")
-def run(scenario, out, dt, t_final, log_every, no_plots, formats):
+              help="Trajectory files to write, a comma list of csv, mat (MATLAB 5, scipy.io.loadmat), "
+                   "parquet and bag (a rosbag2, MCAP: odometry, cmd_vel, wrench, thrusters; needs "
+                   "quasivel[ros2]): OUT/trajectory.<format> each.")
+@click.option("--convention", type=click.Choice(["enu_flu", "ned_frd"]), default="enu_flu", show_default=True,
+              help="The frames of the bag's messages: REP 103's ENU/FLU or Fossen's NED/FRD.")
+def run(scenario, out, dt, t_final, log_every, no_plots, formats, convention):
     """Simulate SCENARIO (a built-in name such as case3, or a TOML file).
 
     Writes OUT/trajectory.csv (with --format also trajectory.mat and trajectory.parquet),
@@ -128,11 +131,27 @@ def run(scenario, out, dt, t_final, log_every, no_plots, formats):
     from .io.report import write_run
     from .sim.scenarios import load_scenario
 
-    formats = parse_formats(formats)
+    from .io.formats import FORMATS
+
+    formats = parse_formats(formats, choices=FORMATS + ("bag",))
     sc = load_scenario(scenario)
+    if "bag" in formats:
+        from .ros2.bag import typestore
+
+        typestore()  # rosbags is there, before the run
     click.echo(f"{sc.name}: {sc.describe_reference()}")
-    _, summary = write_run(sc, out, plots=not no_plots, formats=formats, dt=dt, t_final=t_final,
-                           log_every=log_every)
+    result, summary = write_run(sc, out, plots=not no_plots, formats=tuple(f for f in formats if f != "bag"),
+                                dt=dt, t_final=t_final, log_every=log_every)
+    if "bag" in formats:
+        import shutil
+
+        from .ros2.bag import write_bag
+        from .ros2.messages import plane_of
+
+        bag = Path(out) / "trajectory.bag"
+        if bag.is_dir():
+            shutil.rmtree(bag)  # as the other trajectory files, rewritten
+        write_bag(result, bag, convention=convention, plane=plane_of(sc.plant), tau_max=sc.controller.tau_max)
     worst = max(a["rms_last_10s"] for a in summary["axes"].values())
     click.echo(f"{sc.name}: {summary['t_final']:g} s simulated; worst RMS error over the last 10 s "
                f"{worst:.3g}; final L = {summary['final_lyapunov']:.3g}; wrote {out}/")
@@ -285,6 +304,8 @@ main.add_lazy_command("codegen", ".codegen.cli:codegen",
                       "Write SCENARIO's control law as dependency-free C99: OUT/qv_law.h and OUT/qv_law.c.")
 main.add_lazy_command("ros2", ".ros2.cli:ros2",
                       "ROS 2 nodes: the scenario's controller and its simulated plant (needs quasivel[ros2]).")
+main.add_lazy_command("replay", ".ros2.cli:replay",
+                      "Replay a rosbag2 recorded on a vehicle against SCENARIO's law: metrics, figures, report.html.")
 main.add_lazy_command("fmu", ".codegen.fmu_cli:fmu",
                       "Build SCENARIO's plant, controller or closed loop as an FMI 2.0 co-simulation FMU (linux64).")
 

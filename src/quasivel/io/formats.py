@@ -12,8 +12,8 @@ __all__ = ["FORMATS", "parse_formats", "write_trajectory"]
 FORMATS = ("csv", "mat", "parquet")
 
 
-def parse_formats(text: str, option: str = "--format") -> tuple[str, ...]:
-    """The formats of a comma list such as ``"csv,mat,parquet"``, in :data:`FORMATS` order, each once.
+def parse_formats(text: str, option: str = "--format", choices: tuple[str, ...] = FORMATS) -> tuple[str, ...]:
+    """The formats of a comma list such as ``"csv,mat,parquet"``, in ``choices`` order, each once.
 
     Parameters
     ----------
@@ -21,6 +21,8 @@ def parse_formats(text: str, option: str = "--format") -> tuple[str, ...]:
         Comma-separated names (case and spaces ignored).
     option : str
         The option named in the error message.
+    choices : tuple of str
+        The accepted names (default :data:`FORMATS`; ``quasivel run`` adds ``bag``).
 
     Raises
     ------
@@ -29,11 +31,11 @@ def parse_formats(text: str, option: str = "--format") -> tuple[str, ...]:
     """
     names = [s.strip().lower() for s in str(text).split(",")]
     if not any(names) or "" in names:
-        raise ArgumentError(f"{option} {text!r}: empty format name; give a comma list of {', '.join(FORMATS)}")
-    unknown = [s for s in names if s not in FORMATS]
+        raise ArgumentError(f"{option} {text!r}: empty format name; give a comma list of {', '.join(choices)}")
+    unknown = [s for s in names if s not in choices]
     if unknown:
-        raise ArgumentError(f"{option} {text!r}: unknown format '{unknown[0]}'; choose from {', '.join(FORMATS)}")
-    return tuple(f for f in FORMATS if f in names)
+        raise ArgumentError(f"{option} {text!r}: unknown format '{unknown[0]}'; choose from {', '.join(choices)}")
+    return tuple(f for f in choices if f in names)
 
 
 def write_trajectory(result, out_dir, formats=("csv",)) -> list[Path]:

@@ -98,3 +98,33 @@ def parameter_reference() -> str:
 def parameters():
     """Print the nodes' ROS parameters as Markdown (the reference in docs/ros2.md)."""
     click.echo(parameter_reference())
+
+
+@click.command()
+@click.argument("bag", type=click.Path(path_type=str))
+@click.option("--scenario", "scenario", required=True, help="The scenario whose law is replayed (name or TOML file).")
+@click.option("--out", type=click.Path(file_okay=False), required=True, help="Output directory (created).")
+@click.option("--odometry", "odometry", default="/odometry", show_default=True, help="The odometry topic.")
+@click.option("--cmd-vel", "cmd_vel", default="/cmd_vel", show_default=True,
+              help="The desired-velocity topic; 'none' replays against the scenario's reference.")
+@click.option("--convention", type=click.Choice(["enu_flu", "ned_frd"]), default="enu_flu", show_default=True,
+              help="The frames of the bag's messages.")
+@click.option("--controller", "controller", default=None, metavar="NAME", help="Another controller of the scenario.")
+@click.option("--no-plots", is_flag=True, help="Skip the figures and report.html.")
+def replay(bag, scenario, out, odometry, cmd_vel, convention, controller, no_plots):
+    """Replay a rosbag2 recorded on a vehicle against SCENARIO's law: metrics, figures, report.html.
+
+    Reads BAG's odometry and cmd_vel, evaluates the law at each odometry sample (its integrator run
+    along the log), and writes OUT/trajectory.csv, OUT/summary.json (the recorded run's tracking
+    metrics), the figures and OUT/report.html.
+    """
+    from ..sim.scenarios import load_scenario
+    from .replay import replay as run_replay
+
+    sc = load_scenario(scenario)
+    result, summary = run_replay(bag, sc, out, odometry=odometry, cmd_vel=None if cmd_vel.lower() == "none" else cmd_vel,
+                                 convention=convention, controller=controller, plots=not no_plots,
+                                 echo=lambda m: click.echo(m, err=True))
+    worst = max(a["rms_last_10s"] for a in summary["axes"].values())
+    click.echo(f"{bag}: {result.t.size} samples over {result.t[-1]:g} s replayed against {sc.name}; worst RMS "
+               f"velocity error over the last 10 s {worst:.3g}; wrote {out}/")
