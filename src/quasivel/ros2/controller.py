@@ -40,6 +40,7 @@ PARAMETERS = {
     "odometry_timeout": (None, "odometry older than this (s) is stale; default 5 periods"),
     "on_fault": ("zero", "what to publish on stale or bad odometry: 'zero' or 'hold' (the last command)"),
     "frame_id": ("base_link", "header.frame_id of wrench (the body frame)"),
+    "diagnostics_period": (1.0, "publish diagnostics this often (s), and at once when their level changes"),
 }
 
 _GAIN_PARAM = {"boundary_layer": "phi"}  # a controller field -> its ROS parameter name
@@ -82,6 +83,7 @@ class ControllerNode:
         self._WrenchStamped, self._Float64MultiArray, self._DiagnosticArray = WrenchStamped, Float64MultiArray, DiagnosticArray
         n = self.loop.n
         self._timer = None
+        self._diag_level, self._diag_at = None, 0
         for name, (default, description) in PARAMETERS.items():
             if name == "period":
                 default = self.loop.period
@@ -129,6 +131,7 @@ class ControllerNode:
         get = lambda name: self.node.get_parameter(name).value  # noqa: E731
         self.trigger, self.convention = get("trigger"), get("convention")
         self.timeout, self.on_fault, self.frame_id = get("odometry_timeout"), get("on_fault"), get("frame_id")
+        self.diagnostics_period = get("diagnostics_period")
 
     def _on_set_parameters(self, params):
         """Check every new value before any is taken: a bad one is refused with its reason, the old kept."""
@@ -152,7 +155,7 @@ class ControllerNode:
                 return f"convention must be one of {', '.join(frames.CONVENTIONS)}, got {value!r}"
             if name == "on_fault" and value not in ("zero", "hold"):
                 return f"on_fault must be 'zero' or 'hold', got {value!r}"
-            if name in ("period", "odometry_timeout"):
+            if name in ("period", "odometry_timeout", "diagnostics_period"):
                 if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                     return f"{name} must be a finite number of seconds > 0, got {value!r}"
                 if name == "period":
@@ -171,7 +174,8 @@ class ControllerNode:
             new = dataclasses.replace(ctrl, **gains) if gains else ctrl  # the controller's own checks
             self._apply(new, period)
         for name, attr in (("trigger", "trigger"), ("convention", "convention"), ("odometry_timeout", "timeout"),
-                           ("on_fault", "on_fault"), ("frame_id", "frame_id")):
+                           ("on_fault", "on_fault"), ("frame_id", "frame_id"),
+                           ("diagnostics_period", "diagnostics_period")):
             if name in changes:
                 setattr(self, attr, changes[name])
         if "trigger" in changes or "period" in changes:
@@ -289,6 +293,11 @@ class ControllerNode:
         self._diagnose(t_ns, 2, reason, age=age)
 
     def _diagnose(self, t_ns, level, message, cmd=None, age=None):
+        now = self.node.get_clock().now().nanoseconds
+        key = (level, message if level else None)  # a new level, or a new fault, at once
+        if key == self._diag_level and (now - self._diag_at) * 1e-9 < self.diagnostics_period:
+            return
+        self._diag_level, self._diag_at = key, now
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
         arr = self._DiagnosticArray()

@@ -20,8 +20,9 @@ In the 3-DOF planes the missing components are zero in ROS's messages: the horiz
 ``eta = [x, y, psi]``, ``nu = [u, v, r]`` is the 6-DOF pose with ``z = phi = theta = 0``, the vertical
 plane ``eta = [x, z, theta]``, ``nu = [u, w, q]`` the one with ``y = phi = psi = 0``.
 
-Quaternions are ROS's ``[x, y, z, w]`` (``geometry_msgs/Quaternion``); the rotation matrices are
-:class:`scipy.spatial.transform.Rotation`'s.
+Quaternions are ROS's ``[x, y, z, w]`` (``geometry_msgs/Quaternion``) and Fossen's scalar-first
+``[q_0, q_1, q_2, q_3]`` (:mod:`quasivel.model.attitude`); the attitude map is the quaternion product
+``q_P ⊗ q ⊗ q_B``, multiplied out (a few microseconds, where a rotation object costs a hundred).
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+from ..model.attitude import euler_from_quat, quat_from_euler
 
 __all__ = ["CONVENTIONS", "P_WORLD", "B_BODY", "check_convention", "pose_to_ros", "pose_from_ros",
            "quaternion_to_ros", "quaternion_from_ros", "body_to_ros", "body_from_ros", "vector_to_ros",
@@ -72,42 +74,48 @@ def _reduced(v6: np.ndarray, plane: str | None) -> np.ndarray:
     return v6 if plane is None else v6[list(PLANE_INDEX[plane])]
 
 
-def _R_ned_frd(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Fossen's ``R_b^n`` of the zyx Euler angles (2011, eq. 2.18)."""
-    return Rotation.from_euler("ZYX", [psi, theta, phi]).as_matrix()
+def _conjugated(q: np.ndarray) -> np.ndarray:
+    """``q_P ⊗ q ⊗ q_B`` of a scalar-first quaternion: the attitude ``P R B`` (its own inverse, up to sign).
+
+    ``q_P = [0, 1/sqrt 2, 1/sqrt 2, 0]`` (pi about (1, 1, 0) / sqrt 2) and ``q_B = [0, 1, 0, 0]`` (pi about
+    x), multiplied out: ``[a, b, c, d] -> [-(a + d), -(b + c), c - b, d - a] / sqrt 2``.
+    """
+    a, b, c, d = q
+    return np.array([-(a + d), -(b + c), c - b, d - a]) * _SQRT_HALF
 
 
-def _euler(R: np.ndarray) -> np.ndarray:
-    """``[phi, theta, psi]`` of a rotation matrix (Fossen 2011, eq. 2.61 without the singularity guard)."""
-    phi = math.atan2(R[2, 1], R[2, 2])
-    theta = -math.asin(max(-1.0, min(1.0, R[2, 0])))
-    psi = math.atan2(R[1, 0], R[0, 0])
-    return np.array([phi, theta, psi])
+_SQRT_HALF = math.sqrt(0.5)
+
+
+def _xyzw(q: np.ndarray) -> np.ndarray:
+    """ROS's ``[x, y, z, w]`` of a scalar-first quaternion, with ``w >= 0`` (q and -q are one attitude)."""
+    if q[0] < 0:
+        q = -q
+    return np.array([q[1], q[2], q[3], q[0]])
+
+
+def _scalar_first(q_xyzw) -> np.ndarray:
+    """A ROS ``[x, y, z, w]`` as a scalar-first unit quaternion (normalised; ValueError if it is zero)."""
+    x, y, z, w = (float(v) for v in q_xyzw)
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if not norm > 0.0:
+        raise ValueError("the orientation is not a rotation: its quaternion is zero")
+    return np.array([w, x, y, z]) / norm
 
 
 def quaternion_to_ros(q_ned_frd, convention: str = "enu_flu") -> np.ndarray:
     """ROS's ``[x, y, z, w]`` of an attitude given as Fossen's unit quaternion ``[q_0, q_1, q_2, q_3]`` (NED/FRD)."""
     check_convention(convention)
     q = np.asarray(q_ned_frd, dtype=float)
-    R = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix()
-    if convention == "enu_flu":
-        R = P_WORLD @ R @ B_BODY
-    return _canonical(Rotation.from_matrix(R).as_quat())
+    return _xyzw(_conjugated(q) if convention == "enu_flu" else q)
 
 
 def quaternion_from_ros(q_xyzw, convention: str = "enu_flu") -> np.ndarray:
-    """Fossen's ``[q_0, q_1, q_2, q_3]`` (NED/FRD, scalar first) of a ROS ``[x, y, z, w]``."""
+    """Fossen's ``[q_0, q_1, q_2, q_3]`` (NED/FRD, scalar first, ``q_0 >= 0``) of a ROS ``[x, y, z, w]``."""
     check_convention(convention)
-    R = Rotation.from_quat(np.asarray(q_xyzw, dtype=float)).as_matrix()
-    if convention == "enu_flu":
-        R = P_WORLD @ R @ B_BODY
-    x, y, z, w = _canonical(Rotation.from_matrix(R).as_quat())
-    return np.array([w, x, y, z])
-
-
-def _canonical(q: np.ndarray) -> np.ndarray:
-    """The quaternion with ``w >= 0`` (q and -q are the same attitude)."""
-    return -q if q[3] < 0 else q
+    q = _scalar_first(q_xyzw)
+    q = _conjugated(q) if convention == "enu_flu" else q
+    return -q if q[0] < 0 else q
 
 
 def pose_to_ros(eta, convention: str = "enu_flu", plane: str | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -122,15 +130,17 @@ def pose_to_ros(eta, convention: str = "enu_flu", plane: str | None = None) -> t
     """
     check_convention(convention)
     e = _full(eta, plane)
-    R = _R_ned_frd(*e[3:6])
+    q = quat_from_euler(e[3], e[4], e[5])
     p = e[:3]
     if convention == "enu_flu":
-        p, R = P_WORLD @ p, P_WORLD @ R @ B_BODY
-    return p, _canonical(Rotation.from_matrix(R).as_quat())
+        p, q = P_WORLD @ p, _conjugated(q)
+    return p, _xyzw(q)
 
 
 def pose_from_ros(position, orientation, convention: str = "enu_flu", plane: str | None = None) -> np.ndarray:
     """Fossen's ``eta`` (NED, zyx Euler angles; a plane's 3 components) of a ROS pose.
+
+    The angles come from :func:`quasivel.model.attitude.euler_from_quat` (well defined at +-90 deg pitch).
 
     Parameters
     ----------
@@ -141,10 +151,10 @@ def pose_from_ros(position, orientation, convention: str = "enu_flu", plane: str
     """
     check_convention(convention)
     p = np.asarray(position, dtype=float)
-    R = Rotation.from_quat(np.asarray(orientation, dtype=float)).as_matrix()
+    q = _scalar_first(orientation)
     if convention == "enu_flu":
-        p, R = P_WORLD @ p, P_WORLD @ R @ B_BODY
-    return _reduced(np.concatenate([p, _euler(R)]), plane)
+        p, q = P_WORLD @ p, _conjugated(q)
+    return _reduced(np.concatenate([p, euler_from_quat(q)]), plane)
 
 
 def body_to_ros(v, convention: str = "enu_flu", plane: str | None = None) -> tuple[np.ndarray, np.ndarray]:

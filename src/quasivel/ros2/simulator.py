@@ -64,6 +64,8 @@ class SimulatorNode:
         self.lockstep, self.rtf, self.timeout = lockstep, float(real_time_factor), float(timeout)
         self.t_final = t_final
         self.node = Node("quasivel_simulator")
+        self.executor = _executor()
+        self.executor.add_node(self.node)
         for name, (default, description) in PARAMETERS.items():
             if name == "command_timeout":
                 default = 5.0 * self.stepper.period
@@ -93,6 +95,11 @@ class SimulatorNode:
             names = _state_names(n, self.plane)
             self._writer.writerow(["t", *names])
 
+    def _spin(self, timeout_sec):
+        """One round of callbacks on the node's own executor (``rclpy.spin_once`` would add and remove the
+        node on the global one at every call, a third of a lockstep tick)."""
+        self.executor.spin_once(timeout_sec=timeout_sec)
+
     def _bad(self, name, value):
         raise ConfigError(f"must be one of {', '.join(frames.CONVENTIONS)}, got {value!r}", source="--ros-args",
                           key=name)
@@ -121,15 +128,19 @@ class SimulatorNode:
         eta, nu = st.truth()
         if self._writer is not None:
             self._writer.writerow([repr(st.t), *(repr(float(v)) for v in eta), *(repr(float(v)) for v in nu)])
-        for pub, (e, v), q in ((self.pub_truth, (eta, nu), st.quaternion), (self.pub_odom, st.measurement(), None)):
+        for pub, state, q in ((self.pub_truth, None, st.quaternion), (self.pub_odom, st.measurement(), None)):
+            if pub is self.pub_truth and pub.get_subscription_count() == 0:
+                continue  # a publish costs a third of a millisecond here even with no one listening
+            e, v = (eta, nu) if state is None else state
             msg = self._Odometry()
             messages.to_stamp(t_ns, msg.header.stamp)
             msg.header.frame_id, msg.child_frame_id = self.world_frame, self.body_frame
             pub.publish(messages.state_to_odometry(msg, e, v, self.convention, self.plane, q))
         self._tick_sent, self._sent_ns = st.tick, t_ns
-        clock = self._Clock()  # after the odometry: a controller on simulated time sees tick k's odometry first
-        messages.to_stamp(t_ns, clock.clock)
-        self.pub_clock.publish(clock)
+        if self.pub_clock.get_subscription_count():  # after the odometry: a node on simulated time sees it first
+            clock = self._Clock()
+            messages.to_stamp(t_ns, clock.clock)
+            self.pub_clock.publish(clock)
         return t_ns
 
     def _command_for(self, tick, t_ns):
@@ -167,7 +178,7 @@ class SimulatorNode:
             resend = time.monotonic() + 0.5
             cmd = None
             while cmd is None:
-                rclpy.spin_once(self.node, timeout_sec=0.05)
+                self._spin(timeout_sec=0.05)
                 cmd = self._command_for(tick, t_ns)
                 now = time.monotonic()
                 if cmd is None and now > deadline:
@@ -193,7 +204,7 @@ class SimulatorNode:
                     return
                 raise ControllerTimeout(f"lockstep: no controller subscribed to odometry within --timeout "
                                         f"{self.timeout:g} s (same ROS_DOMAIN_ID and topics?)")
-            rclpy.spin_once(self.node, timeout_sec=0.05)
+            self._spin(timeout_sec=0.05)
 
     def run_real_time(self, rclpy):
         """A wall-clock timer at h / X; the last command held, zero after ``command_timeout``."""
@@ -211,7 +222,7 @@ class SimulatorNode:
             # as in lockstep; a slower one's last command is held
             give_up = time.monotonic() + 0.5 * wall
             while self._command_for(tick_k, t_ns) is None and time.monotonic() < give_up:
-                rclpy.spin_once(self.node, timeout_sec=max(0.0, min(0.002, give_up - time.monotonic())))
+                self._spin(timeout_sec=max(0.0, min(0.002, give_up - time.monotonic())))
             cmd = self._command_for(tick_k, t_ns)
             if cmd is None:  # late: the last command held, zero once it is older than command_timeout
                 self.late += 1
@@ -234,7 +245,7 @@ class SimulatorNode:
                 next_t += period
                 while True:
                     left = next_t - time.monotonic()
-                    rclpy.spin_once(self.node, timeout_sec=max(left, 0.0))
+                    self._spin(timeout_sec=max(left, 0.0))
                     if left <= 0:
                         break
         except _Finished:
@@ -246,6 +257,14 @@ class SimulatorNode:
     def close(self):
         if self._file is not None:
             self._file.close()
+
+
+def _executor():
+    """A single-threaded executor of the node's own (``rclpy.spin_once`` would add and remove the node on
+    the global executor at every call)."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
 
 
 class _Finished(Exception):
@@ -272,10 +291,20 @@ def spin_simulator(scenario, *, lockstep=False, real_time_factor=1.0, timeout=10
         mode = "lockstep" if lockstep else f"real time x{real_time_factor:g}"
         sim.node.get_logger().info(f"{scenario.name}: {scenario.plant.name}, {mode}, h = {sim.stepper.period:g} s, "
                                    f"convention = {sim.convention}")
-        if lockstep:
-            sim.run_lockstep(rclpy)
-        else:
-            sim.run_real_time(rclpy)
+        t0 = time.perf_counter()
+        tick0 = sim.stepper.tick
+        try:
+            if lockstep:
+                sim.run_lockstep(rclpy)
+            else:
+                sim.run_real_time(rclpy)
+        finally:
+            wall = time.perf_counter() - t0
+            ticks = sim.stepper.tick - tick0
+            if ticks and rclpy.ok():
+                sim.node.get_logger().info(
+                    f"{ticks} ticks, {sim.stepper.t:g} s simulated in {wall:.3f} s: {ticks / wall:.0f} ticks/s, "
+                    f"real-time factor {sim.stepper.t / wall:.3g}")
     except KeyboardInterrupt:
         pass
     except SimulationError:
