@@ -79,7 +79,7 @@ nitpick_ignore_regex = [
     (r"py:func", r".*_cmd"),  # click commands: click objects, which autodoc leaves out (their reference is --help)
     (r"py:.*", r"(plotly|distributed|fmpy|control|cffi|playwright|bokeh|pyarrow|numpy|np|scipy|pathlib|click|"
                r"pydantic|numba|matplotlib|collections|typing|dask|enum|concurrent|sqlite3|dataclasses|abc|os|io|"
-               r"builtins|rclpy|rosbags)(\..*)?"),
+               r"builtins|rclpy|rosbags|nav_msgs|geometry_msgs|builtin_interfaces|std_msgs|diagnostic_msgs)(\..*)?"),
     (r"py:class", r"(ndarray|ArrayLike|NDArray|Path|Callable|Sequence|Mapping|Iterable|Iterator|Any|"
                   r"BaseModel|Figure|Generator|Enum|Exception|ValueError|float|int|str|bool|dict|list|tuple)"),
 ]

@@ -62,6 +62,8 @@ def write_bag(result, path, *, convention: str = "enu_flu", plane: str | None = 
         The run's plane (3 DOF).
     tau_max : array_like, optional
         The law's saturation: ``/wrench`` is ``tau_cmd`` clipped to it, what the controller node publishes.
+    world_frame, body_frame : str
+        ``header.frame_id`` of the odometry and ``child_frame_id`` (and the body frame of the twists and wrenches).
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
 

@@ -318,7 +318,17 @@ class ControllerNode:
 
 
 def spin_controller(scenario, controller: str | None = None, ros_args=()) -> int:
-    """Run the node until interrupted (Ctrl-C) or ROS shuts down; returns the exit code."""
+    """Run the node until interrupted (Ctrl-C) or ROS shuts down; returns the exit code.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Whose law runs.
+    controller : str, optional
+        Another controller of the scenario (``"pid"``, ...).
+    ros_args : sequence of str
+        ROS's arguments, from ``--ros-args`` on.
+    """
     rclpy = messages.require_rclpy()
     rclpy.init(args=["quasivel_controller", *ros_args])
     try:

@@ -50,7 +50,13 @@ PLANE_INDEX = {"horizontal": (0, 1, 5), "vertical": (0, 2, 4)}
 
 
 def check_convention(convention: str) -> str:
-    """``convention`` if it is one of :data:`CONVENTIONS`, else ``ValueError`` naming them."""
+    """``convention`` if it is one of :data:`CONVENTIONS`, else ``ValueError`` naming them.
+
+    Parameters
+    ----------
+    convention : str
+        A name to check.
+    """
     if convention not in CONVENTIONS:
         raise ValueError(f"convention must be one of {', '.join(CONVENTIONS)}, got {convention!r}")
     return convention
@@ -104,14 +110,30 @@ def _scalar_first(q_xyzw) -> np.ndarray:
 
 
 def quaternion_to_ros(q_ned_frd, convention: str = "enu_flu") -> np.ndarray:
-    """ROS's ``[x, y, z, w]`` of an attitude given as Fossen's unit quaternion ``[q_0, q_1, q_2, q_3]`` (NED/FRD)."""
+    """ROS's ``[x, y, z, w]`` of an attitude given as Fossen's unit quaternion ``[q_0, q_1, q_2, q_3]`` (NED/FRD).
+
+    Parameters
+    ----------
+    q_ned_frd : array_like, shape (4,)
+        Unit quaternion ``[q_0, q_1, q_2, q_3]``, body FRD to NED.
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`CONVENTIONS`).
+    """
     check_convention(convention)
     q = np.asarray(q_ned_frd, dtype=float)
     return _xyzw(_conjugated(q) if convention == "enu_flu" else q)
 
 
 def quaternion_from_ros(q_xyzw, convention: str = "enu_flu") -> np.ndarray:
-    """Fossen's ``[q_0, q_1, q_2, q_3]`` (NED/FRD, scalar first, ``q_0 >= 0``) of a ROS ``[x, y, z, w]``."""
+    """Fossen's ``[q_0, q_1, q_2, q_3]`` (NED/FRD, scalar first, ``q_0 >= 0``) of a ROS ``[x, y, z, w]``.
+
+    Parameters
+    ----------
+    q_xyzw : array_like, shape (4,)
+        ``geometry_msgs/Quaternion`` ``[x, y, z, w]``, body to world.
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`CONVENTIONS`).
+    """
     check_convention(convention)
     q = _scalar_first(q_xyzw)
     q = _conjugated(q) if convention == "enu_flu" else q
@@ -148,6 +170,10 @@ def pose_from_ros(position, orientation, convention: str = "enu_flu", plane: str
         ``geometry_msgs/Point`` (m) in the world frame of ``convention``.
     orientation : array_like, shape (4,)
         ``geometry_msgs/Quaternion`` ``[x, y, z, w]`` (body to world); normalised here.
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`CONVENTIONS`).
+    plane : {None, "horizontal", "vertical"}
+        The 3-DOF plane, or None for 6 DOF.
     """
     check_convention(convention)
     p = np.asarray(position, dtype=float)
@@ -162,6 +188,15 @@ def body_to_ros(v, convention: str = "enu_flu", plane: str | None = None) -> tup
 
     ``nu = [u, v, w, p, q, r]`` (m/s, rad/s) or ``tau = [X, Y, Z, K, M, N]`` (N, N m); a plane's
     three components. Both halves get :data:`B_BODY` in ``enu_flu``.
+
+    Parameters
+    ----------
+    v : array_like, shape (6,) or (3,)
+        The body vector in FRD.
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`CONVENTIONS`).
+    plane : {None, "horizontal", "vertical"}
+        The 3-DOF plane, or None for 6 DOF.
     """
     check_convention(convention)
     v6 = _full(v, plane)
@@ -172,7 +207,17 @@ def body_to_ros(v, convention: str = "enu_flu", plane: str | None = None) -> tup
 
 
 def body_from_ros(linear, angular, convention: str = "enu_flu", plane: str | None = None) -> np.ndarray:
-    """The FRD body vector (``nu`` or ``tau``; a plane's 3 components) of a ROS twist or wrench."""
+    """The FRD body vector (``nu`` or ``tau``; a plane's 3 components) of a ROS twist or wrench.
+
+    Parameters
+    ----------
+    linear, angular : array_like, shape (3,)
+        The message's two halves (``Twist`` or ``Wrench``).
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`CONVENTIONS`).
+    plane : {None, "horizontal", "vertical"}
+        The 3-DOF plane, or None for 6 DOF.
+    """
     check_convention(convention)
     lin, ang = np.asarray(linear, dtype=float), np.asarray(angular, dtype=float)
     if convention == "enu_flu":
@@ -181,7 +226,15 @@ def body_from_ros(linear, angular, convention: str = "enu_flu", plane: str | Non
 
 
 def vector_to_ros(v, convention: str = "enu_flu") -> np.ndarray:
-    """A body 3-vector (a thruster's position or direction) from FRD to the convention's body frame."""
+    """A body 3-vector (a thruster's position or direction) from FRD to the convention's body frame.
+
+    Parameters
+    ----------
+    v : array_like, shape (3,)
+        A body vector in FRD.
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames.
+    """
     check_convention(convention)
     v = np.asarray(v, dtype=float)
     return B_BODY @ v if convention == "enu_flu" else v.copy()

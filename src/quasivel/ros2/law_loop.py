@@ -84,7 +84,13 @@ class LawLoop:
         return [t.name or f"T{j + 1}" for j, t in enumerate(self.scenario.plant.thrusters)]
 
     def desired(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """The scenario's ``nu_d(t)``, ``nu_d_dot(t)`` (m/s, rad/s; m/s^2, rad/s^2)."""
+        """The scenario's ``nu_d(t)``, ``nu_d_dot(t)`` (m/s, rad/s; m/s^2, rad/s^2).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        """
         nu_d, nu_d_dot = self.reference.evaluate_numpy(float(t))
         return np.asarray(nu_d, dtype=float), np.asarray(nu_d_dot, dtype=float)
 

@@ -41,7 +41,13 @@ def require_rclpy():
 
 
 def plane_of(vehicle) -> str | None:
-    """None for a 6-DOF vehicle, else its plane ("horizontal" by default for 3 DOF)."""
+    """None for a 6-DOF vehicle, else its plane ("horizontal" by default for 3 DOF).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    """
     if vehicle.dof == 6:
         return None
     return getattr(vehicle, "plane", None) or "horizontal"
@@ -49,12 +55,26 @@ def plane_of(vehicle) -> str | None:
 
 # ----------------------------------------------------------------------------- time
 def stamp_ns(stamp) -> int:
-    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
+    """A ``builtin_interfaces/Time`` as integer nanoseconds.
+
+    Parameters
+    ----------
+    stamp : builtin_interfaces.msg.Time
+        A header's stamp.
+    """
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def to_stamp(ns: int, stamp=None):
-    """Integer nanoseconds into a ``builtin_interfaces/Time`` (a new one, or ``stamp`` filled in)."""
+    """Integer nanoseconds into a ``builtin_interfaces/Time`` (a new one, or ``stamp`` filled in).
+
+    Parameters
+    ----------
+    ns : int
+        Nanoseconds.
+    stamp : builtin_interfaces.msg.Time, optional
+        The stamp to fill in; default a new one.
+    """
     if stamp is None:
         from builtin_interfaces.msg import Time
 
@@ -71,6 +91,15 @@ def odometry_to_state(msg, convention: str, plane: str | None) -> tuple[np.ndarr
     ------
     ValueError
         A non-finite field, or an orientation that is not a unit quaternion (to 1e-3).
+
+    Parameters
+    ----------
+    msg : nav_msgs.msg.Odometry
+        The message.
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`quasivel.ros2.frames.CONVENTIONS`).
+    plane : {None, "horizontal", "vertical"}
+        The 3-DOF plane, or None for 6 DOF.
     """
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
@@ -89,7 +118,21 @@ def odometry_to_state(msg, convention: str, plane: str | None) -> tuple[np.ndarr
 
 def state_to_odometry(msg, eta, nu, convention: str, plane: str | None, quaternion=None):
     """Fill a ``nav_msgs/Odometry`` with Fossen's ``eta`` (or, 6 DOF, its position and the attitude
-    quaternion ``[q_0..q_3]``) and ``nu``."""
+    quaternion ``[q_0..q_3]``) and ``nu``.
+
+    Parameters
+    ----------
+    msg : nav_msgs.msg.Odometry
+        The message to fill in (returned).
+    eta, nu : ndarray, shape (n,)
+        Pose (NED, Euler angles) and body velocity (FRD).
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`quasivel.ros2.frames.CONVENTIONS`).
+    plane : {None, "horizontal", "vertical"}
+        The 3-DOF plane, or None for 6 DOF.
+    quaternion : ndarray, shape (4,), optional
+        The attitude as Fossen's quaternion (6 DOF, quaternion attitude), used in place of eta's angles.
+    """
     if quaternion is not None:
         pos = frames.P_WORLD @ np.asarray(eta[:3]) if convention == "enu_flu" else np.asarray(eta[:3])
         quat = frames.quaternion_to_ros(quaternion, convention)
@@ -107,7 +150,17 @@ def state_to_odometry(msg, eta, nu, convention: str, plane: str | None, quaterni
 
 # ----------------------------------------------------------------------------- twists, accelerations, wrenches
 def twist_to_nu(msg, convention: str, plane: str | None) -> np.ndarray:
-    """nu_d from a ``geometry_msgs/TwistStamped`` (body frame); ValueError if a field is not finite."""
+    """nu_d from a ``geometry_msgs/TwistStamped`` (body frame); ValueError if a field is not finite.
+
+    Parameters
+    ----------
+    msg : geometry_msgs.msg.TwistStamped
+        The message.
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`quasivel.ros2.frames.CONVENTIONS`).
+    plane : {None, "horizontal", "vertical"}
+        The 3-DOF plane, or None for 6 DOF.
+    """
     t = msg.twist
     v = (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z)
     if not all(math.isfinite(x) for x in v):
@@ -116,7 +169,17 @@ def twist_to_nu(msg, convention: str, plane: str | None) -> np.ndarray:
 
 
 def accel_to_nu_dot(msg, convention: str, plane: str | None) -> np.ndarray:
-    """nu_d_dot from a ``geometry_msgs/AccelStamped`` (body frame)."""
+    """nu_d_dot from a ``geometry_msgs/AccelStamped`` (body frame).
+
+    Parameters
+    ----------
+    msg : geometry_msgs.msg.AccelStamped
+        The message.
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`quasivel.ros2.frames.CONVENTIONS`).
+    plane : {None, "horizontal", "vertical"}
+        The 3-DOF plane, or None for 6 DOF.
+    """
     a = msg.accel
     v = (a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z)
     if not all(math.isfinite(x) for x in v):
@@ -125,7 +188,19 @@ def accel_to_nu_dot(msg, convention: str, plane: str | None) -> np.ndarray:
 
 
 def wrench_msg(msg, tau, convention: str, plane: str | None):
-    """Fill a ``geometry_msgs/WrenchStamped`` with tau (N, N m; FRD) in the convention's body frame."""
+    """Fill a ``geometry_msgs/WrenchStamped`` with tau (N, N m; FRD) in the convention's body frame.
+
+    Parameters
+    ----------
+    msg : geometry_msgs.msg.WrenchStamped
+        The message to fill in (returned).
+    tau : ndarray, shape (n,)
+        Generalized force (N, N m), FRD.
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`quasivel.ros2.frames.CONVENTIONS`).
+    plane : {None, "horizontal", "vertical"}
+        The 3-DOF plane, or None for 6 DOF.
+    """
     f, m = frames.body_to_ros(tau, convention, plane)
     msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = (float(v) for v in f)
     msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z = (float(v) for v in m)
@@ -133,7 +208,17 @@ def wrench_msg(msg, tau, convention: str, plane: str | None):
 
 
 def wrench_to_tau(msg, convention: str, plane: str | None) -> np.ndarray:
-    """tau (FRD) of a ``geometry_msgs/WrenchStamped``; ValueError if a field is not finite."""
+    """tau (FRD) of a ``geometry_msgs/WrenchStamped``; ValueError if a field is not finite.
+
+    Parameters
+    ----------
+    msg : geometry_msgs.msg.WrenchStamped
+        The message.
+    convention : {"enu_flu", "ned_frd"}
+        The ROS frames of the message (:data:`quasivel.ros2.frames.CONVENTIONS`).
+    plane : {None, "horizontal", "vertical"}
+        The 3-DOF plane, or None for 6 DOF.
+    """
     w = msg.wrench
     v = (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z)
     if not all(math.isfinite(x) for x in v):

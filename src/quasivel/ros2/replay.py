@@ -56,6 +56,8 @@ def replay(bag, scenario, out, *, odometry="/odometry", cmd_vel="/cmd_vel", conv
         Another controller of the scenario (``"pid"``, ...).
     echo : callable
         Where the warnings about gaps go.
+    plots : bool
+        Write the figures and ``report.html``.
     """
     from ..io.formats import write_trajectory
     from ..io.plots import save_figures

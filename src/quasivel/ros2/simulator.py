@@ -166,7 +166,13 @@ class SimulatorNode:
 
     # ------------------------------------------------------------------ the loops
     def run_lockstep(self, rclpy):
-        """Tick by tick until ``t_final`` (or forever); raises ControllerTimeout when no command comes."""
+        """Tick by tick until ``t_final`` (or forever); raises ControllerTimeout when no command comes.
+
+        Parameters
+        ----------
+        rclpy : module
+            The imported ``rclpy`` (its context is initialised).
+        """
         st = self.stepper
         self._wait_for_controller(rclpy)
         while rclpy.ok():
@@ -207,7 +213,13 @@ class SimulatorNode:
             self._spin(timeout_sec=0.05)
 
     def run_real_time(self, rclpy):
-        """A wall-clock timer at h / X; the last command held, zero after ``command_timeout``."""
+        """A wall-clock timer at h / X; the last command held, zero after ``command_timeout``.
+
+        Parameters
+        ----------
+        rclpy : module
+            The imported ``rclpy`` (its context is initialised).
+        """
         st = self.stepper
         zero = ("f", np.zeros_like(st.f)) if st.allocation else ("tau", np.zeros(st.n))
 
@@ -281,7 +293,25 @@ def _state_names(n, plane):
 
 def spin_simulator(scenario, *, lockstep=False, real_time_factor=1.0, timeout=10.0, t_final=None, out=None,
                    ros_args=()) -> int:
-    """Run the node (lockstep or real time) until ``t_final``, Ctrl-C or ROS's shutdown; returns 0."""
+    """Run the node (lockstep or real time) until ``t_final``, Ctrl-C or ROS's shutdown; returns 0.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Whose plant runs.
+    lockstep : bool
+        Tick by tick with the controller (else real time).
+    real_time_factor : float
+        Simulated seconds per wall-clock second, in real time.
+    timeout : float
+        Seconds to wait for a controller (and, in lockstep, for each command).
+    t_final : float, optional
+        Stop after this much simulated time; default never.
+    out : str, optional
+        A CSV file for the true state at every tick.
+    ros_args : sequence of str
+        ROS's arguments, from ``--ros-args`` on.
+    """
     rclpy = messages.require_rclpy()
     rclpy.init(args=["quasivel_simulator", *ros_args])
     sim = None
