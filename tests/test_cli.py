@@ -382,7 +382,8 @@ def test_non_positive_step_is_a_usage_error(tmp_path, opt, value):
     out = tmp_path / "out"
     r = invoke("run", "case3", "--out", out, opt, value)
     assert r.exit_code == 2
-    assert "Usage:" in r.stderr and f"Invalid value for '{opt}'" in r.stderr
+    assert r.stderr.startswith("quasivel: error: ") and f"Invalid value for '{opt}'" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "--help" in r.stderr
     assert "Traceback" not in r.output
     assert not out.exists()
 

@@ -83,8 +83,9 @@ def test_parquet_has_exactly_the_csv_columns(result, tmp_path):
 
 def test_parse_formats():
     assert parse_formats("csv") == ("csv",)
-    assert parse_formats(" Parquet,csv,mat,csv") == FORMATS
-    for bad, what in (("csv,xls", "unknown format 'xls'"), ("", "empty"), ("csv,", "empty")):
+    assert parse_formats(" Parquet,csv,mat") == FORMATS
+    for bad, what in (("csv,xls", "unknown format 'xls'"), ("", "empty"), ("csv,", "empty"),
+                      ("csv,mat,csv", "'csv' is given more than once")):  # as --controllers refuses a repeat
         with pytest.raises(qv.ArgumentError, match="--format") as exc:
             parse_formats(bad)
         assert what in str(exc.value) and "\n" not in str(exc.value)

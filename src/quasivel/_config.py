@@ -38,6 +38,9 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError("is a directory, expected a TOML file", source=str(path)) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"not valid TOML: {exc}", source=str(path)) from None
+    except RecursionError:  # tomllib parses nested arrays recursively
+        raise ConfigError(f"arrays or tables nested more than {MAX_DEPTH} deep: no key of a quasivel file is",
+                          source=str(path)) from None
     except UnicodeDecodeError as exc:  # tomllib decodes the bytes as UTF-8 before parsing
         raise ConfigError(f"not a UTF-8 text file (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
                           "a TOML file must be UTF-8 text", source=str(path)) from None
@@ -45,6 +48,25 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"not a usable file path: {exc}", source=repr(str(path))) from None
     except OSError as exc:
         raise ConfigError(f"cannot be read: {exc.strerror or exc}", source=str(path)) from None
+
+
+#: The deepest nesting of arrays and tables a file may have (a vehicle's matrices are 3 deep).
+MAX_DEPTH = 16
+
+
+def nesting_depth(data: Any) -> int:
+    """How deeply arrays and tables nest in a parsed document (iteratively: any depth is safe)."""
+    deepest, stack = 0, [(data, 0)]
+    while stack:
+        item, depth = stack.pop()
+        deepest = max(deepest, depth)
+        if depth > MAX_DEPTH:
+            return depth
+        if isinstance(item, dict):
+            stack.extend((v, depth + 1) for v in item.values())
+        elif isinstance(item, list):
+            stack.extend((v, depth + 1) for v in item)
+    return deepest
 
 
 #: TOML integers are 64-bit (TOML 1.0); Python's tomllib reads any size, which no float can hold.
@@ -109,6 +131,9 @@ def _most_specific(errors: list[dict]) -> dict:
 
 def parse(model: type[T], data: dict[str, Any], *, source: str | None, prefix: str | None = None) -> T:
     """Validate ``data`` against ``model``; the first problem becomes a ConfigError."""
+    if nesting_depth(data) > MAX_DEPTH:
+        raise ConfigError(f"arrays or tables nested more than {MAX_DEPTH} deep: no key of a quasivel file is",
+                          source=source, key=prefix)
     big = _integer_out_of_range(data)
     if big is not None:
         key = f"{prefix}.{big}" if prefix else big

@@ -68,6 +68,22 @@ class _Group(click.Group):
             with formatter.section("Commands"):
                 formatter.write_dl([(name, cmd.get_short_help_str(limit)) for name, cmd in rows])
 
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        """As click's, but a usage error is one line in quasivel's style: ``quasivel: error: ...``."""
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        try:
+            rv = super().main(args, prog_name, complete_var, False, **extra)
+        except click.ClickException as exc:
+            ctx = getattr(exc, "ctx", None)
+            hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+            click.echo(f"quasivel: error: {exc.format_message()}{hint}", err=True)
+            sys.exit(exc.exit_code)
+        except click.Abort:
+            click.echo("quasivel: aborted", err=True)
+            sys.exit(1)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
     def invoke(self, ctx):
         import warnings
 
@@ -91,11 +107,29 @@ class _Group(click.Group):
             ctx.exit(EXIT_USER_ERROR)
         except OSError as exc:
             where = f" {exc.filename}" if exc.filename else ""
-            click.echo(f"quasivel: error:{where}: {exc.strerror or exc}", err=True)
+            problem = exc.strerror or exc
+            if isinstance(exc, (FileExistsError, NotADirectoryError)) and exc.filename and Path(exc.filename).is_file():
+                problem = "is a file, so nothing can be written below it: choose another output path"
+            click.echo(f"quasivel: error:{where}: {problem}", err=True)
             ctx.exit(EXIT_USER_ERROR)
 
 
 _positive = click.FloatRange(min=0.0, min_open=True)
+
+#: The unit of each velocity component's error, by its label.
+_UNITS = {"u": "m/s", "v": "m/s", "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
+
+
+def worst_rms_text(summary: dict) -> str:
+    """"worst RMS velocity error over the last 10 s: q 0.0733 rad/s" (or "over the whole 3 s run"), from a summary."""
+    axes = summary["axes"]
+    linear = {k: a["rms_last_10s"] for k, a in axes.items() if _UNITS.get(k) == "m/s"}
+    angular = {k: a["rms_last_10s"] for k, a in axes.items() if _UNITS.get(k) == "rad/s"}
+    t_final = summary["t_final"]
+    window = "over the last 10 s" if t_final > 10.0 else f"over the whole {t_final:g} s run"
+    parts = [f"{k} {v:.3g} {_UNITS[k]}" for group in (linear, angular) if group
+             for k, v in [max(group.items(), key=lambda kv: kv[1])]]
+    return f"worst RMS velocity error {window}: " + ", ".join(parts)
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
@@ -152,9 +186,8 @@ def run(scenario, out, dt, t_final, log_every, no_plots, formats, convention):
         if bag.is_dir():
             shutil.rmtree(bag)  # as the other trajectory files, rewritten
         write_bag(result, bag, convention=convention, plane=plane_of(sc.plant), tau_max=sc.controller.tau_max)
-    worst = max(a["rms_last_10s"] for a in summary["axes"].values())
-    click.echo(f"{sc.name}: {summary['t_final']:g} s simulated; worst RMS error over the last 10 s "
-               f"{worst:.3g}; final L = {summary['final_lyapunov']:.3g}; wrote {out}/")
+    click.echo(f"{sc.name}: {summary['t_final']:g} s simulated; {worst_rms_text(summary)}; "
+               f"final L = {summary['final_lyapunov']:.3g} J; wrote {out}/")
 
 
 @main.command()

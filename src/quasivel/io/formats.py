@@ -32,6 +32,9 @@ def parse_formats(text: str, option: str = "--format", choices: tuple[str, ...] 
     names = [s.strip().lower() for s in str(text).split(",")]
     if not any(names) or "" in names:
         raise ArgumentError(f"{option} {text!r}: empty format name; give a comma list of {', '.join(choices)}")
+    twice = sorted({s for s in names if names.count(s) > 1})
+    if twice:
+        raise ArgumentError(f"{option} {text!r}: '{twice[0]}' is given more than once")
     unknown = [s for s in names if s not in choices]
     if unknown:
         raise ArgumentError(f"{option} {text!r}: unknown format '{unknown[0]}'; choose from {', '.join(choices)}")

@@ -21,7 +21,12 @@ import numpy as np
 from ..errors import ConfigError
 
 __all__ = ["Thruster", "Actuators", "thruster_matrix", "thrusters_from_tables", "thrust_step", "ALLOCATION_METHODS",
-           "PLANE_ROWS"]
+           "PLANE_ROWS", "axis_capacity", "CONDITION_LIMIT"]
+
+#: Above this condition number of T (its largest over its smallest singular value) a thruster layout is
+#: nearly singular: some direction of tau costs that many times more thrust than another, and the
+#: allocation amplifies rounding and model error by as much. The BlueROV2 Heavy's is 8.4.
+CONDITION_LIMIT = 1e3
 
 #: Rows of the 6-DOF column ``[d; r x d]`` (X Y Z K M N) kept for each plane.
 PLANE_ROWS = {None: (0, 1, 2, 3, 4, 5), "horizontal": (0, 1, 5), "vertical": (0, 2, 4)}
@@ -179,6 +184,41 @@ def thrusters_from_tables(tables, source=None) -> tuple:
         except TypeError as exc:
             raise ConfigError(f"not a thruster table: {exc}", source=source, key=f"thrusters[{i}]") from None
     return tuple(out)
+
+
+def axis_capacity(T, f_min, f_max) -> np.ndarray:
+    """The largest pure force or moment along each axis the thrusters give within their bounds.
+
+    For axis i and each sign, the linear programme ``max ±tau_i`` s.t. ``T f = tau_i e_i`` (the other
+    components zero), ``f_min <= f <= f_max`` (``scipy.optimize.linprog``, HiGHS); the smaller of the two
+    signs. This is how ``bluerov2_heavy``'s ``tau_max`` was derived (docs/vehicles.md §4.7).
+
+    Parameters
+    ----------
+    T : array_like, shape (n, k)
+        Thrust configuration matrix.
+    f_min, f_max : array_like, shape (k,)
+        Thrust bounds (N).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        N (linear axes), N m (angular axes); 0 for an axis the thrusters cannot push alone.
+    """
+    from scipy.optimize import linprog
+
+    T = np.asarray(T, dtype=float)
+    n, k = T.shape
+    bounds = list(zip(np.broadcast_to(f_min, (k,)), np.broadcast_to(f_max, (k,))))
+    out = np.zeros(n)
+    for i in range(n):
+        others = np.delete(T, i, axis=0)
+        best = []
+        for sign in (1.0, -1.0):
+            r = linprog(-sign * T[i], A_eq=others, b_eq=np.zeros(n - 1), bounds=bounds, method="highs")
+            best.append(max(0.0, sign * float(T[i] @ r.x)) if r.status == 0 else 0.0)
+        out[i] = min(best)
+    return out
 
 
 def thrust_step(f, f_cmd, dt, time_constant, rate_limit, f_min, f_max) -> np.ndarray:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pydantic
 
 from .. import _config
@@ -93,10 +94,47 @@ def vehicle_from_dict(data: dict, *, source: str | None = None, name: str | None
         vehicle = Vehicle(**kwargs)
     except ConfigError as exc:
         raise exc.located(source) from None
+    _check_thrusters(vehicle, source)
     check = damping_check(vehicle)
     if check.message:
         warnings.warn(str(ConfigError(check.message, source=source, key="damping")), DampingWarning, stacklevel=2)
     return vehicle
+
+
+def _check_thrusters(vehicle, source) -> None:
+    """What the thruster layout can deliver: each axis's pure capacity against tau_max (an error naming the axis),
+    and a warning when T is nearly singular (condition number above :data:`CONDITION_LIMIT`)."""
+    if not vehicle.thrusters:
+        return
+    from .thrusters import CONDITION_LIMIT, axis_capacity
+
+    T = np.asarray(vehicle.thruster_matrix, dtype=float)
+    labels = vehicle_labels(vehicle)
+    s = np.linalg.svd(T, compute_uv=False)
+    if s[-1] <= 0 or s[0] / s[-1] > CONDITION_LIMIT:
+        cond = "infinite" if s[-1] <= 0 else f"{s[0] / s[-1]:.3g}"
+        warnings.warn(str(ConfigError(f"the thruster layout is nearly singular: condition number of T {cond} > "
+                                      f"{CONDITION_LIMIT:g}; some directions of tau take far more thrust than others",
+                                      source=source, key="thrusters")), UserWarning, stacklevel=3)
+    if vehicle.tau_max is None:
+        return
+    f_min = np.array([t.f_min for t in vehicle.thrusters])
+    f_max = np.array([t.f_max for t in vehicle.thrusters])
+    cap = axis_capacity(T, f_min, f_max)
+    for i, (lab, tm, c) in enumerate(zip(labels, vehicle.tau_max, cap)):
+        if tm > c * (1.0 + 1e-3) + 1e-9:
+            unit = "N" if lab in ("X", "Y", "Z") else "N m"
+            raise ConfigError(f"axis {lab}: tau_max {tm:.6g} {unit}, but the thrusters give at most {c:.3g} {unit} "
+                              f"along it (with the other components zero, within f_min..f_max)",
+                              source=source, key=f"tau_max[{i}]")
+
+
+def vehicle_labels(vehicle) -> tuple[str, ...]:
+    """The generalized-force names of the vehicle's axes (X Y Z K M N, or a plane's three)."""
+    six = ("X", "Y", "Z", "K", "M", "N")
+    if vehicle.dof == 6:
+        return six
+    return tuple(six[i] for i in PLANES[getattr(vehicle, "plane", None) or "horizontal"])
 
 
 def load_vehicle(name_or_path: str | Path, *, relative_to: Path | None = None) -> Vehicle:

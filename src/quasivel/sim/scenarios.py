@@ -362,7 +362,11 @@ def scenario_from_dict(data: dict[str, Any], *, source: str | None = None, name:
     try:
         _check_options(spec)
         _steps(spec.t_final, spec.dt, spec.control_period, spec.log_every)
-        _initial_state(plant.dof, spec.eta0, spec.nu0, None)
+        _initial_state(plant.dof, spec.eta0, spec.nu0, None, check_pitch=options.get("attitude") != "quaternion")
+        sensors = options.get("sensors")
+        if sensors is not None and sensors.delay >= spec.t_final:
+            raise ConfigError(f"{sensors.delay:g} s is not shorter than the run (t_final = {spec.t_final:g} s): the "
+                              "controller would never see a measurement", key="sensors.delay")
     except ConfigError as exc:
         raise exc.located(source) from None
     tables.check_dissipativity(controller, reference, spec.t_final, source)
