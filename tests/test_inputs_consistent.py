@@ -41,7 +41,7 @@ def test_thrusters_that_cannot_give_tau_max_name_the_axis():
         t["position"] = [1e-7 * np.sign(t["position"][0]), 1e-7 * np.sign(t["position"][1]), t["position"][2]]
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
-        with pytest.raises(ConfigError, match=r"tau_max\[5\].*axis N: tau_max 34.6225 N m, but the thrusters give at most"):
+        with pytest.raises(ConfigError, match=r"'thrusters': axis N: the thrusters give at most .* but tau_max\[5\] = 34.6225 N m"):
             vehicle_from_dict(d, source="x.toml")
     assert any("nearly singular" in str(x.message) for x in w)
 
@@ -105,3 +105,33 @@ def test_the_run_summary_line_has_units_axes_and_its_window(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "worst RMS velocity error over the whole 3 s run: " in p.stdout and " m/s, " in p.stdout
     assert " rad/s;" in p.stdout and "last 10 s" not in p.stdout
+
+
+def test_a_sensor_bias_beyond_any_sensor_is_refused():
+    from quasivel.model.sensors import Sensors
+
+    with pytest.raises(ConfigError, match=r"key 'bias_eta': 1e\+12 m is beyond any sensor's error"):
+        Sensors(noise_eta=[0.0] * 6, noise_nu=[0.0] * 6, bias_eta=[1e12, 0, 0, 0, 0, 0])
+    with pytest.raises(ConfigError, match="key 'noise_nu'.* rad/s"):
+        Sensors(noise_eta=[0.0] * 3, noise_nu=[0.0, 0.0, 50.0])
+    Sensors(noise_eta=[0.01] * 6, noise_nu=[0.01] * 6, bias_eta=[100.0, 0, 0, 0, 0, 3.0])  # large but possible
+
+
+@pytest.mark.parametrize("path", ["scenario", "realtime", "codegen"])
+def test_a_gain_of_1e300_is_refused_on_every_path(tmp_path, path):
+    text = (f"{DATA}/scenarios/case3.toml")
+    src = open(text).read()
+    import re
+
+    bad = re.sub(r"Lambda = \[[^\]]*\]", "Lambda = [1e300, 1.0, 1.0, 1.0, 1.0, 1.0]", src, count=1)
+    assert bad != src
+    sc = tmp_path / "big.toml"
+    sc.write_text(bad)
+    if path == "scenario":
+        _one_line(_qv("run", sc, "--out", tmp_path / "o"), "Lambda[0] = 1e+300 is larger than any physical gain")
+    elif path == "codegen":
+        _one_line(_qv("codegen", sc, "--out", tmp_path / "c"), "Lambda[0] = 1e+300")
+    else:
+        base = qv.load_scenario("case3").controller
+        with pytest.raises(qv.GainError, match="larger than any physical gain"):
+            qv.RealTimeLaw(type(base)(base.model, base.k_D, base.k_I, [1e300] * 6), period=0.01)

@@ -47,6 +47,12 @@ def real_numbers(value, name: str) -> np.ndarray:
     return obj.astype(float)
 
 
+#: The largest entry of a gain: far above any vehicle's (the paper's are 1e0-1e3), and low enough that a
+#: gain times a velocity or an integral stays a finite force (one check for every path: the scenario
+#: loader, RealTimeLaw, codegen and the FMU generator all build the controller through this function).
+MAX_GAIN = 1e12
+
+
 def positive_gain(value, n: int, name: str, why: str | None = None, *, allow_zero: bool = False) -> np.ndarray:
     """A diagonal positive gain as a read-only vector of n entries (a scalar is broadcast).
 
@@ -84,6 +90,11 @@ def positive_gain(value, n: int, name: str, why: str | None = None, *, allow_zer
         sign = ">= 0" if allow_zero else "> 0"
         why = f"Theorem 1 needs {name} > 0" if why is None else why
         raise GainError(f"gain {name}[{i}] = {g[i]:g} must be finite and {sign} ({why})")
+    big = np.flatnonzero(g > MAX_GAIN)
+    if big.size:
+        i = int(big[0])
+        raise GainError(f"gain {name}[{i}] = {g[i]:g} is larger than any physical gain (at most {MAX_GAIN:g}): "
+                        "the force it asks for overflows")
     g.setflags(write=False)
     return g
 

@@ -55,6 +55,13 @@ def _numbers(x, key: str) -> np.ndarray:
     return a
 
 
+#: The largest bias or noise standard deviation of each vector: (linear, angular) limit and units. A
+#: position error of 10 km, an attitude error of pi, 100 m/s or 10 rad/s is beyond any navigation
+#: sensor of these vehicles; a larger number is a typing error, not a sensor.
+_RANGES = {"noise_eta": (1e4, math.pi, ("m", "rad")), "bias_eta": (1e4, math.pi, ("m", "rad")),
+           "noise_nu": (100.0, 10.0, ("m/s", "rad/s")), "bias_nu": (100.0, 10.0, ("m/s", "rad/s"))}
+
+
 @dataclass(frozen=True, eq=False)
 class Sensors:
     """Measurement model of the discrete controller: noise, biases, delay, seed (all zero by default).
@@ -105,6 +112,13 @@ class Sensors:
                 raise ConfigError(f"a standard deviation must be >= 0, got {a.tolist()}", key=k)
             a.flags.writeable = False
             set_(k, a)
+        angles = slice(3, 6) if n == 6 else slice(2, 3)
+        for k, (lim_lin, lim_ang, units) in _RANGES.items():
+            a = getattr(self, k)
+            for part, lim, unit in ((np.delete(a, np.arange(n)[angles]), lim_lin, units[0]), (a[angles], lim_ang, units[1])):
+                if part.size and np.max(np.abs(part)) > lim:
+                    raise ConfigError(f"{np.max(np.abs(part)):g} {unit} is beyond any sensor's error (at most {lim:g} "
+                                      f"{unit})", key=k)
         delay = self.delay
         if isinstance(delay, bool) or not isinstance(delay, (int, float, np.integer, np.floating)) \
                 or not math.isfinite(float(delay)):

@@ -124,9 +124,9 @@ def _check_thrusters(vehicle, source) -> None:
     for i, (lab, tm, c) in enumerate(zip(labels, vehicle.tau_max, cap)):
         if tm > c * (1.0 + 1e-3) + 1e-9:
             unit = "N" if lab in ("X", "Y", "Z") else "N m"
-            raise ConfigError(f"axis {lab}: tau_max {tm:.6g} {unit}, but the thrusters give at most {c:.3g} {unit} "
-                              f"along it (with the other components zero, within f_min..f_max)",
-                              source=source, key=f"tau_max[{i}]")
+            raise ConfigError(f"axis {lab}: the thrusters give at most {c:.3g} {unit} along it (with the other "
+                              f"components zero, within f_min..f_max), but tau_max[{i}] = {tm:.6g} {unit}",
+                              source=source, key="thrusters")
 
 
 def vehicle_labels(vehicle) -> tuple[str, ...]:

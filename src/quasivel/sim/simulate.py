@@ -66,7 +66,9 @@ def _initial_state(n: int, eta0, nu0, z0, check_pitch: bool = True) -> np.ndarra
             continue
         a = np.array(v, dtype=float)
         if a.shape != (n,) or not np.all(np.isfinite(a)):
-            raise ConfigError(f"must be {n} finite numbers, got {v!r}", key=key)
+            from ..model.checks import fmt
+
+            raise ConfigError(f"must be {n} finite numbers, got {fmt(a, one_line=True)}", key=key)
         x[k * n : (k + 1) * n] = a
     if check_pitch and n == 6 and _pitch_singular(x[4]):
         raise ConfigError(f"initial pitch theta = {math.degrees(x[4]):.6g} deg is at the Euler-angle singularity "
