@@ -149,6 +149,17 @@ def state_to_odometry(msg, eta, nu, convention: str, plane: str | None, quaterni
 
 
 # ----------------------------------------------------------------------------- twists, accelerations, wrenches
+def _body(values, what: str, convention: str, plane: str | None) -> np.ndarray:
+    """The FRD body vector of a message's ``(x, y, z)`` linear and angular halves; ValueError naming ``what``."""
+    if not all(math.isfinite(x) for x in values):
+        raise ValueError(f"{what} holds a non-finite number")
+    return frames.body_from_ros(values[:3], values[3:], convention, plane)
+
+
+def _six(linear, angular) -> tuple[float, ...]:
+    return (linear.x, linear.y, linear.z, angular.x, angular.y, angular.z)
+
+
 def twist_to_nu(msg, convention: str, plane: str | None) -> np.ndarray:
     """nu_d from a ``geometry_msgs/TwistStamped`` (body frame); ValueError if a field is not finite.
 
@@ -161,11 +172,7 @@ def twist_to_nu(msg, convention: str, plane: str | None) -> np.ndarray:
     plane : {None, "horizontal", "vertical"}
         The 3-DOF plane, or None for 6 DOF.
     """
-    t = msg.twist
-    v = (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z)
-    if not all(math.isfinite(x) for x in v):
-        raise ValueError("cmd_vel holds a non-finite number")
-    return frames.body_from_ros(v[:3], v[3:], convention, plane)
+    return _body(_six(msg.twist.linear, msg.twist.angular), "cmd_vel", convention, plane)
 
 
 def accel_to_nu_dot(msg, convention: str, plane: str | None) -> np.ndarray:
@@ -180,11 +187,7 @@ def accel_to_nu_dot(msg, convention: str, plane: str | None) -> np.ndarray:
     plane : {None, "horizontal", "vertical"}
         The 3-DOF plane, or None for 6 DOF.
     """
-    a = msg.accel
-    v = (a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z)
-    if not all(math.isfinite(x) for x in v):
-        raise ValueError("cmd_accel holds a non-finite number")
-    return frames.body_from_ros(v[:3], v[3:], convention, plane)
+    return _body(_six(msg.accel.linear, msg.accel.angular), "cmd_accel", convention, plane)
 
 
 def wrench_msg(msg, tau, convention: str, plane: str | None):
@@ -219,8 +222,4 @@ def wrench_to_tau(msg, convention: str, plane: str | None) -> np.ndarray:
     plane : {None, "horizontal", "vertical"}
         The 3-DOF plane, or None for 6 DOF.
     """
-    w = msg.wrench
-    v = (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z)
-    if not all(math.isfinite(x) for x in v):
-        raise ValueError("wrench holds a non-finite number")
-    return frames.body_from_ros(v[:3], v[3:], convention, plane)
+    return _body(_six(msg.wrench.force, msg.wrench.torque), "wrench", convention, plane)
