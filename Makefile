@@ -48,6 +48,7 @@ docs: $(VENV)/.installed-docs
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/cold.py
 	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/ros2.py
 
 clean:
 	rm -rf $(VENV) .numba_cache results build dist src/*.egg-info

@@ -135,11 +135,15 @@ def latency(samples):
     node.create_subscription(WrenchStamped, "wrench", lambda m: got.setdefault(messages.stamp_ns(m.header.stamp),
                                                                                 time.perf_counter()), 10)
     pub = node.create_publisher(Odometry, "odometry", 10)
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
     rtt = []
     try:
         t_end = time.monotonic() + 60
         while pub.get_subscription_count() == 0 and time.monotonic() < t_end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            ex.spin_once(timeout_sec=0.05)
         for k in range(samples + 50):
             m = messages.state_to_odometry(Odometry(), np.zeros(6), np.zeros(6), "enu_flu", None)
             messages.to_stamp((k + 1) * 1_000_000, m.header.stamp)
@@ -147,7 +151,7 @@ def latency(samples):
             pub.publish(m)
             deadline = sent + 1.0
             while (k + 1) * 1_000_000 not in got and time.perf_counter() < deadline:
-                rclpy.spin_once(node, timeout_sec=0.001)
+                ex.spin_once(timeout_sec=0.001)
             if k >= 50 and (k + 1) * 1_000_000 in got:  # the first 50 warm the path
                 rtt.append(got[(k + 1) * 1_000_000] - sent)
     finally:
