@@ -84,7 +84,7 @@ def parameter_reference() -> str:
 
     lines = []
     for node, table in (("quasivel_controller", c.PARAMETERS), ("quasivel_simulator", s.PARAMETERS)):
-        lines += [f"#### `{node}`", "", "| parameter | default | meaning |", "|---|---|---|"]
+        lines += [f"### `{node}` parameters", "", "| parameter | default | meaning |", "|---|---|---|"]
         for name, (default, text) in table.items():
             lines.append(f"| `{name}` | `{default!r}` | {text} |")
         if node == "quasivel_controller":
