@@ -604,6 +604,16 @@ def coriolis_matrix(M: np.ndarray, nu: np.ndarray, plane: str | None = None) -> 
 
 
 # --------------------------------------------------------------------- files
-# The file schema and loading live in vehicle_file.py (imported here, after Vehicle exists, so that
+# The file schema and loading live in vehicle_file.py (re-exported here, so that
 # ``from quasivel.model.vehicle import load_vehicle`` keeps working).
-from .vehicle_file import _VehicleFile, builtin_vehicles, load_vehicle, vehicle_from_dict  # noqa: E402,F401
+_FROM_FILE = ("_VehicleFile", "builtin_vehicles", "load_vehicle", "vehicle_from_dict")
+
+
+def __getattr__(name):
+    """The file readers, re-exported lazily (PEP 562): ``quasivel.model.vehicle_file`` imports this module,
+    so importing it at the top of either would make whichever is imported first see the other half-built."""
+    if name in _FROM_FILE:
+        from . import vehicle_file
+
+        return getattr(vehicle_file, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
