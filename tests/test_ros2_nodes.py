@@ -61,7 +61,7 @@ def _read_csv(path):
     return rows[0], np.array(rows[1:], dtype=float)
 
 
-def _kernel_rows(name, t_final, period_hold=True):
+def _kernel_rows(name, t_final):
     sc = qv.load_scenario(name)
     res = simulate_closed_loop(sc.plant, sc.controller, sc.reference,
                                **{**sc.options, "integrator": "discrete", "t_final": t_final})
