@@ -218,9 +218,9 @@ def test_vehicles_lists_the_three_builtins():
     assert r.exit_code == 0, r.output
     lines = r.stdout.strip().splitlines()
     assert [line.split()[0] for line in lines] == ["airship_as500", "bluerov2_heavy", "cybership2",
-                                                   "cybership2_published", "hovercraft", "underwater_250"]
+                                                   "cybership2_published", "hovercraft", "rexrov", "underwater_250"]
     assert [line.split()[1:3] for line in lines] == [["6", "DOF"], ["6", "DOF"], ["3", "DOF"], ["3", "DOF"],
-                                                     ["3", "DOF"], ["6", "DOF"]]
+                                                     ["3", "DOF"], ["6", "DOF"], ["6", "DOF"]]
 
 
 def test_scenarios_lists_case1_to_3():

@@ -47,6 +47,7 @@ from ._kernel_law import COMPUTED_TORQUE, LAW28, PID, SMC, LawX, law_layout, law
 from ._kernel_metrics import (AFTER, AXIS_METRICS, FLAGS, SCALAR_METRICS, accumulate, block,  # noqa: F401
                               finish_metrics, inline, metrics_size)
 from ._kernel_state import Loop, Work, new_work  # noqa: F401
+from ..guidance.kernel import outer_loop_row
 from ._kernel_plant import (E6, H3, Q6, V3, Plant, add_damping_times, body_current, coriolis_times,  # noqa: F401
                             derivatives_v, euler_of_R, eta_length, plant_structure, rotation_euler, rotation_quat,
                             variant)
@@ -216,8 +217,8 @@ def out_of_bounds(v, lim, lo, info, q0, count):
 
 
 @block
-def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, log, log_t, k, mt, use_metrics,
-            lim, info, feat, v, n, ne):
+def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, ref, CT, lp, wk, log, log_t, k, mt,
+            use_metrics, lim, info, feat, v, n, ne):
     """Advance one run over steps [i0, i1) with the reference (and current) tables of this block.
 
     Per step: the sensors record the state; at a control tick (every ``hold`` steps) the
@@ -235,14 +236,20 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, 
     on: with ``feat`` None their branches are pruned and the loop is the paper's closed
     loop alone, as fast as the kernel before them (``benchmarks/run.py --only 9``); with ``feat``
     True each is on where its structure is non-empty (or its flag set).
+
+    With a pose reference (``ref.pose`` has rows; ``feat`` True, the discrete integrator) the
+    controller's nu_d and nu_d_dot are the outer loop's (:func:`~quasivel.guidance.kernel.outer_loop_row`)
+    at the measurement of each tick, written into the tick's row of ``T`` and held in ``lp.nud`` over
+    the period (the log, the metrics and z see the nu_d the law was given).
     """
     t0, dt, n_steps, hold, log_every = clk
     m = ne + 2 * n
     h2 = 0.5 * dt
     t_end = t0 + n_steps * dt
     cos_min = lim[m + n]
-    current = thrusters = sensors = discrete = ff = False
+    current = thrusters = sensors = discrete = ff = guided = False
     if feat is not None:
+        guided = ref.pose.shape[0] > 0
         current = env.times.shape[0] > 0
         thrusters = act.T.shape[1] > 0
         sensors = sens.noise.shape[0] > 0
@@ -266,6 +273,10 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, 
             elif v == Q6:
                 euler_view(x, y, wk.R, v, n, ne)
             yy = y if (sensors or v == Q6) else x
+            if feat is not None and guided:
+                outer_loop_row(yy, ref.pose, i // hold, ref.K_p, T, row, v == V3, n)
+                for j in range(2 * n):
+                    lp.nud[j] = T[row, j]
             if feat is not None and ff:
                 law_current(yy, CT, row, wk, v, n)
             lp.L[0] = law_n(yy, T, row, c, lx, ff, wk.lnuc, tau_cmd, tau, wk.w, wk.a, wk.e, cs, hold * dt, v, n)
@@ -278,6 +289,9 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, 
                 break
             if feat is not None and thrusters:
                 allocate_into(act, tau, lp.f_cmd)
+        elif feat is not None and guided:
+            for j in range(2 * n):
+                T[row, j] = lp.nud[j]
         tau_use = tau
         if feat is not None and thrusters:
             thrust_update(act, lp.f, lp.f_cmd, lp.tau_app, n)
@@ -358,7 +372,7 @@ def _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags,
     for i in range(n):
         cs[i] = 1.0
     lp = Loop(np.zeros(n), np.zeros(n), np.zeros(1), cs, np.zeros(kf), np.zeros(kf), np.zeros(n),
-              np.zeros((sens.delay + 1, ne + n)))
+              np.zeros((sens.delay + 1, ne + n)), np.zeros(2 * n))
     x0 = x[: ne + n].copy()
     T = np.empty((2 * BLOCK + 1, 2 * n))
     CT = np.zeros((2 * BLOCK + 1, 6))
@@ -370,8 +384,8 @@ def _run_v(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags,
         fill_table(t0, dt, i0, i1, ref, T, n)
         if feat is not None:
             fill_current(t0, dt, i0, i1, env, CT)
-        status, step, k = advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, CT, lp, wk, log, log_t, k,
-                                  mt, use_metrics, lim, info, feat, v, n, ne)
+        status, step, k = advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, ref, CT, lp, wk, log, log_t,
+                                  k, mt, use_metrics, lim, info, feat, v, n, ne)
         if status != OK or i1 == n_steps:
             break
     if use_metrics and status == OK:
@@ -474,7 +488,7 @@ def _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT,
         wk = new_work(n, ne)
         TC, TA, LB = np.zeros((nb_, n)), np.zeros((nb_, n)), np.zeros((nb_, 1))
         CS = np.zeros((nb_, 2 * n + 1))
-        F, FC, TP = np.zeros((nb_, kf)), np.zeros((nb_, kf)), np.zeros((nb_, n))
+        F, FC, TP, ND = np.zeros((nb_, kf)), np.zeros((nb_, kf)), np.zeros((nb_, n)), np.zeros((nb_, 2 * n))
         RING = np.zeros((nb_, SENS.delay.max() + 1 if SENS.delay.shape[0] > 0 else 1, ne + n))
         X0 = np.zeros((nb_, ne + n))
         for b in range(nb_):
@@ -500,11 +514,11 @@ def _batch_v(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT,
                 act = Act(ACT.T[b], ACT.f_min[b], ACT.f_max[b], ACT.weights[b], ACT.alpha[b], ACT.rate[b], ACT.method)
                 D = SENS.delay[b] if SENS.delay.shape[0] > 0 else 0
                 sens = Sens(SENS.noise[b], D)
-                lp = Loop(TC[r], TA[r], LB[r], CS[r], F[r], FC[r], TP[r], RING[r, : D + 1])
+                lp = Loop(TC[r], TA[r], LB[r], CS[r], F[r], FC[r], TP[r], RING[r, : D + 1], ND[r])
                 if feat is not None:
                     fill_current(t0, dt, i0, i1, env, CT)
-                st, step, _ = advance(X[b], X0[r], i0, i1, clk, p, C[b], lx, env, act, sens, flags, T, CT, lp, wk,
-                                      log, log_t, 0, MT[b], True, LIM[b], INFO[b], feat, v, n, ne)
+                st, step, _ = advance(X[b], X0[r], i0, i1, clk, p, C[b], lx, env, act, sens, flags, T, ref, CT, lp,
+                                      wk, log, log_t, 0, MT[b], True, LIM[b], INFO[b], feat, v, n, ne)
                 status[b] = st
                 steps[b] = step
                 if st == OK and i1 == n_steps:

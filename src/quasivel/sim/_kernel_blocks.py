@@ -2,8 +2,11 @@
 
 Each block's constants are a named structure (numba compiles the tuple away):
 
-* ``RefArrays(offset, terms, times, values)``: ``nu_d(t) = offset + sum_k A_k sin(omega_k t + phi_k) e_{axis_k}
-  + pwl(t)`` (:class:`quasivel.sim.references.VelocityReference`);
+* ``RefArrays(offset, terms, times, values, pose, K_p)``: ``nu_d(t) = offset + sum_k A_k sin(omega_k t + phi_k)
+  e_{axis_k} + pwl(t)`` (:class:`quasivel.sim.references.VelocityReference`); with a pose reference
+  (:class:`quasivel.guidance.PoseReference`) ``pose`` holds ``[eta_d, eta_d_dot, eta_d_ddot]`` at each control
+  tick and ``K_p`` the outer loop's gains, and nu_d is the outer loop's (:mod:`quasivel.guidance.kernel`);
+  no rows: a velocity reference;
 * ``Env(times, values)``: the NED current ``v_c(t)``, piecewise linear through ``values`` (m x 3) at ``times``
   (:func:`quasivel.model.environment.current_table`); no rows: still water;
 * ``Sens(noise, delay)``: per control tick k the measurement offsets ``[eta (n), nu (n)]`` (bias plus noise,
@@ -28,7 +31,7 @@ import numpy as np
 from ..model.allocation_kernel import allocate_pinv, allocate_qp
 from ._kernel_metrics import block, inline
 
-RefArrays = namedtuple("RefArrays", "offset terms times values")
+RefArrays = namedtuple("RefArrays", "offset terms times values pose K_p")
 Env = namedtuple("Env", "times values")
 Sens = namedtuple("Sens", "noise delay")
 Act = namedtuple("Act", "T f_min f_max weights alpha rate method")

@@ -15,8 +15,9 @@ from ._kernel_metrics import block
 
 #: Scratch of one thread: RK4 slopes and stage state, the model's and the law's work vectors.
 Work = namedtuple("Work", "K xs a rhs w e R nuc nucd vr tmp y yt lnuc")
-#: Memory of one closed loop besides x: the law's output, its state, the thrusters, the sensors' delay line.
-Loop = namedtuple("Loop", "tau_cmd tau L cs f f_cmd tau_app ring")
+#: Memory of one closed loop besides x: the law's output, its state, the thrusters, the sensors' delay line,
+#: the outer loop's ``[nu_d, nu_d_dot]`` held over the control period (a pose reference).
+Loop = namedtuple("Loop", "tau_cmd tau L cs f f_cmd tau_app ring nud")
 
 
 @block

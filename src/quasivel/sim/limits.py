@@ -22,6 +22,7 @@ from . import _kernel
 from ..control.base import LawController
 from ..errors import ConfigError
 from ..model.kinematics import PITCH_SINGULARITY_MARGIN
+from ..guidance.references import PoseReference
 from .references import VelocityReference
 from .result import signal_labels
 from ..model.vehicle import Vehicle
@@ -145,7 +146,8 @@ class DivergenceBounds:
         t_final : float
             Horizon (s).
         """
-        return cls._of(plant, controller.tau_max, _reference_bounds(reference), x0, t_final)
+        return cls._of(plant, controller.tau_max, _reference_bounds(reference, np.asarray(x0)[: plant.dof], t_final),
+                       x0, t_final)
 
     @classmethod
     def for_batch(cls, plants, controllers, reference: VelocityReference, x0, t_final: float) -> np.ndarray:
@@ -201,8 +203,19 @@ class DivergenceBounds:
         return float(self.kernel_arrays()[q])
 
 
-def _reference_bounds(reference: VelocityReference) -> tuple[np.ndarray, np.ndarray]:
-    """Upper bounds of ``|nu_d_i(t)|`` and ``|nu_d_dot_i(t)|`` over all t, from the reference's parts."""
+def _reference_bounds(reference, eta0=None, t_final: float = 60.0) -> tuple[np.ndarray, np.ndarray]:
+    """Upper bounds of ``|nu_d_i(t)|`` and ``|nu_d_dot_i(t)|`` over all t, from the reference's parts.
+
+    For a pose reference (:class:`~quasivel.guidance.PoseReference`) the scale of the outer loop's
+    nu_d: the feed-forward ``J^-1 eta_d_dot`` plus ``K_p`` times the distance from ``eta0`` to the
+    farthest target, and ``K_p`` times that for nu_d_dot.
+    """
+    if isinstance(reference, PoseReference):
+        eta0 = np.zeros(reference.dof) if eta0 is None else np.asarray(eta0, dtype=float)
+        ff = np.max(np.abs(reference.feedforward(eta0, t_final)), axis=0)
+        span = np.max(np.abs(reference.target_from(eta0, reference.times) - eta0), axis=0)
+        v_ref = ff + reference.K_p * np.max(span[: 3 if reference.dof == 6 else 2]) + reference.K_p * np.pi
+        return v_ref, reference.K_p * v_ref
     ref = reference.kernel_arrays()
     n = ref.offset.size
     axes = ref.terms[:, 0].astype(int)

@@ -120,7 +120,7 @@ class VelocityReference:
             object.__setattr__(self, k, v)
         # writable copies for the kernel: its compiled signature must not depend on array flags
         object.__setattr__(self, "_arrays", _kernel.RefArrays(np.array(off), np.array(terms), np.array(times),
-                                                               np.array(values)))
+                                                               np.array(values), np.zeros((0, 3 * n)), np.zeros(n)))
 
     @property
     def dof(self) -> int:

@@ -41,8 +41,8 @@ def signal_labels(n: int, plane: str | None = None) -> dict[str, tuple[str, ...]
 
 #: The per-sample arrays every Result has, in file order.
 ARRAYS = ("t", "eta", "nu", "nu_d", "tau", "tau_cmd", "z", "lyapunov")
-#: The per-sample arrays that may be None (thruster allocation, quaternion attitude).
-OPTIONAL_ARRAYS = ("thrust", "thrust_cmd", "quaternion")
+#: The per-sample arrays that may be None (thruster allocation, quaternion attitude, a pose reference).
+OPTIONAL_ARRAYS = ("thrust", "thrust_cmd", "quaternion", "eta_d")
 
 #: A thrust counts as saturated when within this fraction of ``max(|f_min|, |f_max|)`` of a bound.
 SATURATION_TOLERANCE = 1e-9
@@ -73,6 +73,9 @@ class Result:
     quaternion : ndarray, shape (K, 4), or None
         With quaternion attitude: the unit quaternion ``[q_w, q_x, q_y, q_z]`` the plant integrates
         (``eta`` then holds the Euler angles computed from it); None with Euler angles.
+    eta_d : ndarray, shape (K, n), or None
+        With a pose reference (:mod:`quasivel.guidance`): the desired pose of the reference model
+        (m, rad); None with a velocity reference.
     metadata : dict
         Scenario, vehicle, controller, gains, dt and the like; a run of
         :func:`~quasivel.sim.simulate.simulate_closed_loop` or :func:`~quasivel.sim.simulate.simulate_ivp` also records the plant's decomposition (3), ``"plant_Upsilon"`` (n x n)
@@ -91,6 +94,7 @@ class Result:
     thrust: np.ndarray | None = None
     thrust_cmd: np.ndarray | None = None
     quaternion: np.ndarray | None = None
+    eta_d: np.ndarray | None = None
 
     @property
     def dof(self) -> int:
@@ -165,7 +169,7 @@ class Result:
     def columns(self) -> dict[str, np.ndarray]:
         """The trajectory as named columns, in the order of ``trajectory.csv``.
 
-        ``t``, ``eta``, ``nu``, ``nu_d``, applied ``tau``, ``L``, then ``K1..Kn``
+        ``t``, ``eta``, ``nu``, ``nu_d``, with a pose reference ``eta_d`` (``x_d, y_d, ...``), applied ``tau``, ``L``, then ``K1..Kn``
         (:attr:`quasi_velocity_energy`) when the plant's decomposition is recorded, then
         ``f1..fk`` (the actual thrust of each thruster, N, held over the step from the sample)
         with thruster allocation and ``qw, qx, qy, qz`` (the unit quaternion) with quaternion
@@ -180,6 +184,9 @@ class Result:
             cols[k] = self.nu[:, i]
         for i, k in enumerate(self.labels):
             cols[f"{k}_d"] = self.nu_d[:, i]
+        if self.eta_d is not None:
+            for i, k in enumerate(self.eta_labels):
+                cols[f"{k}_d"] = self.eta_d[:, i]
         for i, k in enumerate(self.tau_labels):
             cols[k] = self.tau[:, i]
         cols["L"] = self.lyapunov

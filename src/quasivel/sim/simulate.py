@@ -26,6 +26,7 @@ from ..model.kinematics import PITCH_SINGULARITY_MARGIN, J
 # the run's limits and its log, re-exported: `from quasivel.sim.simulate import ...` is their public path too
 from .limits import (DIVERGENCE_FACTOR, MAX_LOG_BYTES, MAX_LOG_BYTES_ENV, MAX_STEPS, DivergenceBounds,
                      _check_log_size, _pitch_singular, _stop_message, log_byte_limit, log_bytes, quantity_name)
+from ..guidance.references import PoseReference
 from .references import VelocityReference
 from .result import Result, _plant_decomposition_metadata
 from ..model.vehicle import Vehicle
@@ -111,6 +112,35 @@ def kernel_for(n: int, plane: str | None = None, attitude: str = "euler", featur
 
 
 
+def reference_arrays(reference: PoseReference, eta0, dt: float, n_steps: int, hold: int, log_every: int):
+    """The kernel's reference structure of a pose reference, and the desired pose at the log's rows.
+
+    The reference model is tabulated from ``eta0`` at the control ticks (``pose``, one row per
+    tick, :func:`quasivel.guidance.kernel.reference_model_table`) and at the log's rows.
+
+    Parameters
+    ----------
+    reference : PoseReference
+        The reference.
+    eta0 : array_like, shape (n,)
+        The initial pose (m, rad).
+    dt : float
+        RK4 step (s).
+    n_steps, hold, log_every : int
+        Steps of the run, steps per control tick, steps per log row.
+
+    Returns
+    -------
+    RefArrays, ndarray of shape (rows, n)
+    """
+    n = reference.dof
+    pose = reference.tabulate(eta0, dt, n_steps, hold)
+    eta_d = pose[:, :n] if log_every == hold else reference.tabulate(eta0, dt, n_steps, log_every)[:, :n]
+    arrays = _kernel.RefArrays(np.zeros(n), np.zeros((0, 4)), np.zeros(0), np.zeros((0, n)),
+                               np.ascontiguousarray(pose), np.array(reference.K_p))
+    return arrays, np.ascontiguousarray(eta_d)
+
+
 def _check_compatible(plant: Vehicle, controller: LawController, reference: VelocityReference):
     if controller.model.dof != plant.dof or reference.dof != plant.dof:
         raise ConfigError(
@@ -149,8 +179,11 @@ def simulate_closed_loop(
         The simulated vehicle.
     controller : LawController
         E.g. :class:`~quasivel.control.GVCController`; its ``model`` may differ from ``plant``.
-    reference : VelocityReference
-        Desired velocity nu_d(t).
+    reference : VelocityReference or PoseReference
+        Desired velocity nu_d(t); or a pose reference (:mod:`quasivel.guidance`): its reference
+        model is tabulated at the control ticks from ``eta0`` and the kinematic outer loop turns
+        each tick's measured pose into nu_d and nu_d_dot (with the discrete integrator, implied;
+        6 DOF with Euler angles or a plane). ``Result.eta_d`` then holds the desired pose.
     t_final, dt : float
         Horizon and RK4 step (s); ``t_final`` must be a whole number of steps.
     control_period : float, optional
@@ -195,6 +228,15 @@ def simulate_closed_loop(
         samples logged until then.
     """
     _check_compatible(plant, controller, reference)
+    guided = isinstance(reference, PoseReference)
+    if guided:
+        if attitude == "quaternion":
+            raise ConfigError("a pose reference (the outer loop of quasivel.guidance) runs with Euler angles for now: "
+                              "set attitude = \"euler\"", key="attitude")
+        if reference.plane != getattr(plant, "plane", None) and plant.dof == 3:
+            raise ConfigError(f"the pose reference is in the {reference.plane or 'horizontal'} plane, the plant in the "
+                              f"{getattr(plant, 'plane', None) or 'horizontal'} plane", key="reference")
+        integrator = "discrete"
     n = plant.dof
     n_steps, hold = _steps(t_final, dt, control_period, log_every)
     _check_log_size(t_final, dt, n_steps, log_every, n, log_byte_limit(max_log_bytes))
@@ -220,9 +262,11 @@ def simulate_closed_loop(
     log_t = np.empty(K)
     log = np.empty((K, _kernel.log_width(n, ne, kf)))  # rows [x, nu_d, tau_cmd, tau, L, f, f_cmd]
     c_law = controller.kernel_arrays()
+    ref_arrays, eta_d = reference_arrays(reference, x[:n], dt, n_steps, hold, log_every) if guided else \
+        (reference.kernel_arrays(), None)
     status, steps, k = kernel_for(n, plane, attitude, _structures.features_on(env, act, sens, flags))(
         x, 0.0, float(dt), n_steps, hold, log_every, plant_arrays(plant), c_law,
-        _structures.law_extras(controller, c_law), env, act, sens, flags, reference.kernel_arrays(), log_t, log,
+        _structures.law_extras(controller, c_law), env, act, sens, flags, ref_arrays, log_t, log,
         np.zeros(0), False, lim, info,
     )
     meta = {
@@ -254,6 +298,7 @@ def simulate_closed_loop(
         metadata=meta, quaternion=quaternion,
         thrust=log[:, col["thrust"]] if kf else None,
         thrust_cmd=log[:, col["thrust_cmd"]] if kf else None,
+        eta_d=None if eta_d is None else eta_d[:k],
     )
     if status == _kernel.OK:
         return result
