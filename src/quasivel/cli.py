@@ -129,7 +129,10 @@ def worst_rms_text(summary: dict) -> str:
     window = "over the last 10 s" if t_final > 10.0 else f"over the whole {t_final:g} s run"
     parts = [f"{k} {v:.3g} {_UNITS[k]}" for group in (linear, angular) if group
              for k, v in [max(group.items(), key=lambda kv: kv[1])]]
-    return f"worst RMS velocity error {window}: " + ", ".join(parts)
+    text = f"worst RMS velocity error {window}: " + ", ".join(parts)
+    if "position" in summary:
+        text += f"; RMS position error {window}: {summary['position']['position_error']['rms_last_10s']:.3g} m"
+    return text
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})

@@ -30,7 +30,7 @@ from ..model.kinematics import J
 from .outer_loop import angle_indices
 from .reference_model import ReferenceModel
 
-__all__ = ["PoseReference", "setpoint", "waypoints", "lawnmower", "square", "circle", "trajectory",
+__all__ = ["PoseReference", "refuse_pose", "setpoint", "waypoints", "lawnmower", "square", "circle", "trajectory",
            "read_trajectory_csv", "ETA_NAMES", "MAX_POSITION", "MAX_SPEED"]
 
 #: The components of eta by number of DOF and plane.
@@ -222,6 +222,24 @@ class PoseReference:
             self._cache[key] = out
         return self._cache[key]
 
+    def __call__(self, t) -> np.ndarray:
+        """The feed-forward body velocity on the reference from its first target pose, at ``t`` (m/s, rad/s).
+
+        What nu_d is when the vehicle is on its reference (:meth:`feedforward` from ``target(0)``):
+        the velocity scale a matched controller and Theorem 1's check use.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s) (s).
+        """
+        t_arr = np.atleast_1d(np.asarray(t, dtype=float))
+        horizon = max(float(np.max(t_arr)), float(self.times[-1]), 1.0)
+        ff = self.feedforward(self.target(0.0)[0], horizon)
+        grid = np.linspace(0.0, horizon, ff.shape[0])
+        out = np.column_stack([np.interp(t_arr, grid, ff[:, i]) for i in range(self.dof)])
+        return out[0] if np.ndim(t) == 0 else out
+
     def describe(self) -> str:
         """One line saying what this reference is, e.g. for ``quasivel run``."""
         what = {"pose": f"hold the pose {_fmt(self.poses[0])}",
@@ -230,6 +248,24 @@ class PoseReference:
                                    f"over t = 0..{self.times[-1]:g} s")
         return (f"{self.name}: {text} (pose reference; outer loop K_p = {_fmt(self.K_p)} 1/s, reference model "
                 f"omega = {_fmt(self.model.omega)} rad/s)")
+
+
+def refuse_pose(reference, path: str, source: str | None = None) -> None:
+    """A one-line ConfigError if ``reference`` is a pose reference, which ``path`` does not carry yet.
+
+    Parameters
+    ----------
+    reference : VelocityReference or PoseReference
+        The scenario's reference.
+    path : str
+        The path that refuses it, e.g. ``"quasivel codegen"``.
+    source : str, optional
+        The scenario file.
+    """
+    if isinstance(reference, PoseReference):
+        raise ConfigError(f"{path} does not carry a pose reference yet (type = \"{reference.kind}\", the outer loop "
+                          "of quasivel.guidance): run it with quasivel run or quasivel compare", source=source,
+                          key="reference.type")
 
 
 def _fmt(a) -> str:

@@ -119,10 +119,18 @@ def write_run(scenario: Scenario, out_dir, *, plots: bool = True, csv_every: int
             )
         raise
     summary = {"status": "ok", **metrics.summary(result, scenario.controller), **result.thruster_summary()}
+    if result.eta_d is not None:
+        from ..guidance.metrics import position_metrics
+
+        summary["position"] = position_metrics(result.t, result.eta, result.eta_d, scenario.reference)
     write_trajectory(every_kth_sample(result, csv_every), out, formats)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
         save_figures(result, out, description=scenario.description)
+        if result.eta_d is not None:
+            from .guidance_plots import save_guidance_figures
+
+            save_guidance_figures(result, scenario.reference, out, description=scenario.description)
     if plots if html is None else html:
         from .html import write_run_page
 

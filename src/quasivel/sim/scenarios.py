@@ -45,6 +45,7 @@ from ..control import LawController, make_controller
 from ..errors import ConfigError, SimulationError
 from .simulate import _initial_state, _steps, simulate_closed_loop
 from .references import MAX_VELOCITY, VelocityReference, constant, paper39, piecewise_linear, sinusoids
+from ..guidance.config import POSE_TYPES, is_pose_reference, pose_reference_from_tables
 from ..model.vehicle import Vehicle, load_vehicle
 from ..model.vehicle_file import DampingTermTable, ThrusterTable
 
@@ -303,6 +304,13 @@ def scenario_from_dict(data: dict[str, Any], *, source: str | None = None, name:
     ConfigError
         Naming ``source``, the key and the problem.
     """
+    default_reference = "reference" not in data
+    pose_table, guidance_table = data.get("reference"), data.get("guidance")
+    if is_pose_reference(pose_table):
+        data = {k: v for k, v in data.items() if k not in ("reference", "guidance")}
+    elif guidance_table is not None:
+        raise ConfigError(f"[guidance] is the outer loop of a pose reference: [reference] type must be one of "
+                          f"{', '.join(POSE_TYPES)}", source=source, key="guidance")
     spec = _config.parse(_ScenarioFile, data, source=source)
     here = Path(source).parent if source else None
     nominal = _in_plane(_referenced_vehicle(spec.vehicle, here, source, "vehicle"), spec.plane, source, "vehicle")
@@ -341,12 +349,24 @@ def scenario_from_dict(data: dict[str, Any], *, source: str | None = None, name:
         except ConfigError as exc:
             key = f"controllers.{name}.{exc.key}" if exc.key else f"controllers.{name}"
             raise ConfigError(exc.problem, source=source, key=key) from None
-    try:
-        reference = _reference(spec.reference, plant.dof)
-    except ConfigError as exc:
-        raise ConfigError(exc.problem, source=source, key=exc.key) from None
     options = {k: getattr(spec, k) for k in ("t_final", "dt", "control_period", "log_every", "eta0", "nu0")}
     options.update(tables.table_options(spec, data, plant, spec.dt, source))
+    if is_pose_reference(pose_table):
+        reference = pose_reference_from_tables(pose_table, guidance_table, plant.dof, getattr(plant, "plane", None),
+                                               here, source)
+        if spec.controller.integrator == "continuous":
+            raise ConfigError("a pose reference runs the outer loop at the control ticks, with the discrete "
+                              "integrator: set integrator = \"discrete\" (or leave it out)", source=source,
+                              key="controller.integrator")
+        if options.get("attitude") == "quaternion":
+            raise ConfigError("a pose reference (the outer loop of quasivel.guidance) runs with Euler angles for now",
+                              source=source, key="simulation.attitude")
+        options["integrator"] = "discrete"
+    else:
+        try:
+            reference = _reference(spec.reference, plant.dof)
+        except ConfigError as exc:
+            raise ConfigError(exc.problem, source=source, key=exc.key) from None
     uncertainty = None
     if spec.uncertainty is not None:
         from ..studies.uncertainty import spec_from_mapping
@@ -355,7 +375,7 @@ def scenario_from_dict(data: dict[str, Any], *, source: str | None = None, name:
     scenario = Scenario(
         name=spec.name or name or "scenario", plant=plant, controller=controller, reference=reference,
         options=options, description=spec.description, source=source, baselines=baselines,
-        uncertainty=uncertainty, default_reference="reference" not in data,
+        uncertainty=uncertainty, default_reference=default_reference,
     )
     # validate the options now, not at run time
 
