@@ -259,9 +259,10 @@ def compare(scenario, controllers, out, dt, t_final, log_every, no_plots):
     sc = load_scenario(scenario)
     _, rows = write_comparison(sc, out, names, plots=not no_plots, dt=dt, t_final=t_final, log_every=log_every)
     thr = any("thruster_saturated_fraction" in r for r in rows.values())
+    pos = any("position_rms_last_10s" in r for r in rows.values())
     click.echo(f"{'controller':16s} {'status':8s} {'IAE total':>10s} {'ISE total':>10s} {'settle max [s]':>14s} "
                f"{'energy [J]':>11s} {'RMS10 lin [m/s]':>15s} {'RMS10 ang [rad/s]':>17s}"
-               + (f" {'thr sat [%]':>11s}" if thr else ""))
+               + (f" {'thr sat [%]':>11s}" if thr else "") + (f" {'RMS10 pos [m]':>13s} {'max pos [m]':>11s}" if pos else ""))
     for name, r in rows.items():
         if r["status"] != "ok":
             click.echo(f"{name:16s} {r['status']:8s} (stopped at t = {r['stopped_at']:.3g} s: {r['quantity']})")
@@ -270,12 +271,14 @@ def compare(scenario, controllers, out, dt, t_final, log_every, no_plots):
                    f"{r['settling_time_max']:14.4g} {r['control_energy_total']:11.4g} "
                    f"{r['rms_last_10s_linear']:15.4g} {r['rms_last_10s_angular']:17.4g}"
                    + (f" {100 * r.get('thruster_saturated_fraction', 0.0):11.3g}" if thr else "")
+                   + (f" {r['position_rms_last_10s']:13.4g} {r['position_max_abs']:11.4g}" if pos else "")
                    + ("  NumPy loop" if r.get("loop") == "numpy" else ""))
     if any(r.get("loop") == "numpy" for r in rows.values()):
         click.echo("NumPy loop: lqr has no compiled form; it ran by quasivel.sim.numpy_loop.simulate_numpy "
                    "(the same RK4 and zero-order hold), the others by the compiled kernel.")
     click.echo("RMS10: RMS velocity error over the last 10 s (linear / angular parts of the error vector); "
                + ("thr sat: the time some thruster is at a bound; " if thr else "")
+               + ("RMS10 pos / max pos: the position error |p - p_d| (m) over the last 10 s / the run; " if pos else "")
                + "per axis in metrics.csv and metrics.json.")
     if any(r["status"] == "ok" and r["settling_time_max"] == float("inf") for r in rows.values()):
         band = SETTLING_BAND[sc.plant.dof]

@@ -160,7 +160,9 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     from ..sim import layout
     from .c_alloc import c_alloc
     from .c_gains import tunable_parts
+    from ..guidance.references import refuse_pose
 
+    refuse_pose(scenario.reference, "quasivel codegen", scenario.source)
     ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
     n = int(ctrl.model.dof)
     if getattr(ctrl.model, "plane", None) == "vertical":

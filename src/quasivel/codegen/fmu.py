@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from ..guidance.references import refuse_pose
 from ..errors import ConfigError, QuasivelError
 from .c_fmi2 import PARTS, fmi2_config, fmi2_wrapper
 
@@ -305,6 +306,7 @@ _OPTIONS = {"t_final", "dt", "control_period", "log_every", "eta0", "nu0", "z0",
 
 
 def _check_features(scenario) -> None:
+    refuse_pose(scenario.reference, "the FMUs", scenario.source or f"scenario {scenario.name}")
     extra = sorted(k for k, v in scenario.options.items() if k not in _OPTIONS and v not in (None, False, "euler"))
     if extra:
         raise ConfigError(f"the FMUs do not model {', '.join(extra)} (plant: Fossen's model in still water with "

@@ -116,6 +116,10 @@ class RealTimeLaw:
         -------
         RealTimeLaw
         """
+        from ..guidance.references import refuse_pose
+
+        refuse_pose(scenario.reference, "RealTimeLaw (and the ROS 2 controller and quasivel replay, which run it)",
+                    scenario.source)
         ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
         return cls(ctrl, period=scenario.control_period)
 

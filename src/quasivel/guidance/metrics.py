@@ -6,8 +6,9 @@ From the logged pose ``eta`` and the desired pose ``eta_d`` (:attr:`quasivel.sim
   largest ``|e|`` over the run and over the last 10 s (m, rad);
 * the position error's norm ``|p - p_d|`` (m; x, y, z, or the plane's two): the same three;
 * for a path (waypoints and the patterns): the cross-track error, the distance from the vehicle to
-  the path's polyline, and the along-track error, the arc length from the desired pose's nearest
-  point on the path to the vehicle's (positive: ahead), RMS and largest over the last 10 s and the run;
+  the path's polyline, and the along-track error, the component of ``p - p_d`` along the path's
+  direction where the desired position is (positive: ahead of it), RMS and largest over the last
+  10 s and the run (Fossen 2021, sec. 12.4: the errors in the path-tangential frame);
 * for a setpoint: the time to reach the tolerance ``|p - p_target| < tolerance`` first, and to stay
   within it (None if it never does, or leaves it by the end).
 """
@@ -29,7 +30,7 @@ def _position_columns(n: int, plane: str | None) -> list[int]:
 
 
 def track_errors(p, path) -> tuple[np.ndarray, np.ndarray]:
-    """Distance of each point to the polyline and the arc length of its nearest point on it.
+    """Distance of each point to the polyline, and the unit tangent of the segment nearest to it.
 
     Parameters
     ----------
@@ -40,21 +41,22 @@ def track_errors(p, path) -> tuple[np.ndarray, np.ndarray]:
 
     Returns
     -------
-    distance, arc : ndarray, shape (K,)
-        Cross-track distance (m) and arc length along the path of the nearest point (m).
+    distance : ndarray, shape (K,)
+        Cross-track distance (m).
+    tangent : ndarray, shape (K, d)
+        The path's direction at the nearest point.
     """
     p, path = np.asarray(p, dtype=float), np.asarray(path, dtype=float)
     a, b = path[:-1], path[1:]
     d = b - a
     L2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
-    s0 = np.concatenate([[0.0], np.cumsum(np.sqrt(L2))])[:-1]
     # per point and segment: the projection parameter, clipped to the segment
     u = np.clip(np.einsum("kij,ij->ki", p[:, None, :] - a[None], d) / L2, 0.0, 1.0)
     q = a[None] + u[..., None] * d[None]
     dist = np.linalg.norm(p[:, None, :] - q, axis=2)
     j = np.argmin(dist, axis=1)
     k = np.arange(p.shape[0])
-    return dist[k, j], s0[j] + u[k, j] * np.sqrt(L2[j])
+    return dist[k, j], d[j] / np.sqrt(L2[j])[:, None]
 
 
 def _stats(x, last) -> dict:
@@ -85,10 +87,10 @@ def position_metrics(t, eta, eta_d, reference) -> dict:
     out["position_error"] = _stats(np.linalg.norm(e[:, pc], axis=1), last)
     if reference.path is not None:
         path = reference.path[:, pc]
-        cross, s = track_errors(eta[:, pc], path)
-        _, s_d = track_errors(eta_d[:, pc], path)
+        cross, _ = track_errors(eta[:, pc], path)
+        _, tangent = track_errors(eta_d[:, pc], path)
         out["cross_track"] = _stats(cross, last)
-        out["along_track"] = _stats(s - s_d, last)
+        out["along_track"] = _stats(np.einsum("ki,ki->k", eta[:, pc] - eta_d[:, pc], tangent), last)
     if reference.kind == "pose":
         dist = np.linalg.norm(eta[:, pc] - reference.poses[0, pc], axis=1)
         inside = dist < reference.tolerance

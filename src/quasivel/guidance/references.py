@@ -263,7 +263,7 @@ def refuse_pose(reference, path: str, source: str | None = None) -> None:
         The scenario file.
     """
     if isinstance(reference, PoseReference):
-        raise ConfigError(f"{path} does not carry a pose reference yet (type = \"{reference.kind}\", the outer loop "
+        raise ConfigError(f"{path} cannot run a pose reference yet (type = \"{reference.kind}\", the outer loop "
                           "of quasivel.guidance): run it with quasivel run or quasivel compare", source=source,
                           key="reference.type")
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.base import ControlSignal
+from ..guidance.references import refuse_pose
 from .control import _control, closed_loop_iosystem, plant_iosystem
 
 __all__ = ["LQIController", "lqi_design", "bryson_weights", "compare_lqr_gvc", "scenario_lqr", "simulate_lqr"]
@@ -144,6 +145,7 @@ def lqi_design(vehicle, Q=None, R=None, *, eta_0=None, nu_0=None, tau_max=None) 
 
 
 def _run(scenario, t_final, dt):
+    refuse_pose(scenario.reference, "the LQR baseline (python-control)", scenario.source)
     control = _control()
     t = np.arange(0.0, t_final + dt / 2, dt)
     nu_d, nu_d_dot = scenario.reference.evaluate_numpy(t)
@@ -193,6 +195,7 @@ def compare_lqr_gvc(scenario, lqr: LQIController | None = None, *, t_final: floa
 
 def _mean_reference(scenario, t_final: float | None = None) -> np.ndarray:
     """The mean of the reference nu_d over the scenario's horizon (601 samples)."""
+    refuse_pose(scenario.reference, "the LQR baseline (python-control)", scenario.source)
     t = np.linspace(0.0, float(t_final or scenario.options.get("t_final") or 60.0), 601)
     return np.asarray(scenario.reference.evaluate_numpy(t)[0]).mean(axis=0)
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import _kernel, _kernel_soa, _structures
 from ..control.base import LawController
+from ..guidance.references import refuse_pose
 from ..errors import ConfigError
 from .simulate import DivergenceBounds, _initial_state, _steps, plant_arrays, quantity_name
 from ..model.vehicle import Vehicle
@@ -196,6 +197,8 @@ def pack_batch(
             raise ConfigError("simulate_batch needs a scenario or controllers")
         controllers = [scenario.controller] * len(plants)
     reference = reference if reference is not None else scenario.reference
+    refuse_pose(reference, "the batch engine (simulate_batch; quasivel sweep, tune and certificate run on it)",
+                getattr(scenario, "source", None))
     if len(plants) != len(controllers):
         raise ConfigError(f"{len(plants)} plants but {len(controllers)} controllers")
     B = len(plants)

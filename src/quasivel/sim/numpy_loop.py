@@ -36,6 +36,8 @@ import math
 import numpy as np
 
 from ..errors import ConfigError, SimulationError
+from ..guidance.outer_loop import outer_loop
+from ..guidance.references import PoseReference
 from ..model.kinematics import PITCH_SINGULARITY_MARGIN, Rz, Rzyx, Smtrx, Tzyx
 from ..model.vehicle import coriolis_matrix
 from .result import Result
@@ -293,7 +295,10 @@ def simulate_numpy(
     if abs(n_steps * dt - t_final) > 1e-9 * t_final or abs(hold * dt - (control_period or dt)) > 1e-9 * dt:
         raise ConfigError("t_final and control_period must be whole multiples of dt", key="dt")
     h = hold * dt
-    discrete = integrator == "discrete" or sensors is not None
+    guided = isinstance(reference, PoseReference)
+    if guided and attitude == "quaternion":
+        raise ConfigError("a pose reference runs with Euler angles for now", key="attitude")
+    discrete = integrator == "discrete" or sensors is not None or guided
     att = _Attitude(n, plane, attitude == "quaternion")
     current = _CurrentTable(environment, t_final)
     model_plane = _plane(controller.model)
@@ -332,6 +337,9 @@ def simulate_numpy(
     nu = np.zeros(n) if nu0 is None else np.array(nu0, dtype=float)
     z = np.zeros(n)
     history = [(e.copy(), nu.copy())]  # [eta, nu] at every step start, for the delayed measurement
+    if guided:  # the reference model by its NumPy form, one row per tick; the outer loop's output held
+        pose = reference.tabulate(eta_init, dt, n_steps, hold, compiled=False)
+        held = [np.zeros(n), np.zeros(n)]
 
     def nu_c_at(t, e_, nu_):
         if current.times is None:
@@ -341,7 +349,6 @@ def simulate_numpy(
 
     def law(t, i, k):
         """The law at tick k (step i): measurement, the controller, the discrete z, the allocation."""
-        nu_d, nu_d_dot = reference.evaluate_numpy(t)
         if discrete:
             e_m, nu_m = history[max(i - d, 0)]
             y_eta = att.measured(e_m, noise[k, :n])
@@ -349,6 +356,10 @@ def simulate_numpy(
             z_k = z_discrete[0]
         else:
             y_eta, y_nu, z_k = att.euler(e), nu, z
+        if guided:
+            row = pose[k]
+            held[:] = outer_loop(y_eta, y_nu, row[:n], row[n:2 * n], row[2 * n:], reference.K_p, reference.plane)
+        nu_d, nu_d_dot = held if guided else reference.evaluate_numpy(t)
         sig = controller(y_eta, y_nu, z_k, nu_d, nu_d_dot)
         tau_cmd = sig.tau_cmd
         if current_feedforward and current.times is not None:  # the model terms at nu_r, v unchanged
@@ -402,7 +413,7 @@ def simulate_numpy(
         rows["eta"].append(att.euler(e))
         rows["nu"].append(nu.copy())
         rows["z"].append(np.array(z_log))
-        rows["nu_d"].append(reference.evaluate_numpy(t)[0])
+        rows["nu_d"].append(held[0].copy() if guided else reference.evaluate_numpy(t)[0])
         rows["tau_cmd"].append(tau_cmd.copy())
         rows["tau"].append(np.array(tau))
         rows["L"].append(L)
@@ -442,6 +453,7 @@ def simulate_numpy(
                   "discrete": discrete},
         thrust=arr["f"] if allocation else None, thrust_cmd=arr["f_cmd"] if allocation else None,
         quaternion=arr["q"] if att.quaternion else None,
+        eta_d=reference.tabulate(eta_init, dt, n_steps, 1, compiled=False)[: len(arr["t"]), :n] if guided else None,
     )
     if stop is None:
         return result

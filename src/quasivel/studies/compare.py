@@ -132,6 +132,35 @@ def tracking_row(result) -> dict:
     return row
 
 
+def position_row(result, reference) -> dict:
+    """The position metrics of a run with a pose reference (:func:`quasivel.guidance.metrics.position_metrics`).
+
+    Parameters
+    ----------
+    result : Result
+        A logged run; without ``eta_d`` (a velocity reference) the row is empty.
+    reference : PoseReference or VelocityReference
+        The scenario's reference.
+
+    Returns
+    -------
+    dict
+        ``position_rms_last_10s`` and ``position_max_abs`` (m, the norm of the position error), and
+        for a path ``cross_track_rms_last_10s`` and ``cross_track_max_abs`` (m).
+    """
+    if getattr(result, "eta_d", None) is None:
+        return {}
+    from ..guidance.metrics import position_metrics
+
+    m = position_metrics(result.t, result.eta, result.eta_d, reference)
+    row = {"position_rms_last_10s": m["position_error"]["rms_last_10s"],
+           "position_max_abs": m["position_error"]["max_abs"]}
+    if "cross_track" in m:
+        row["cross_track_rms_last_10s"] = m["cross_track"]["rms_last_10s"]
+        row["cross_track_max_abs"] = m["cross_track"]["max_abs"]
+    return row
+
+
 def compare(scenario: Scenario, names=DEFAULT_CONTROLLERS, **overrides) -> tuple[dict, dict]:
     """Simulate ``scenario`` with each controller in ``names``.
 
@@ -173,7 +202,7 @@ def compare(scenario: Scenario, names=DEFAULT_CONTROLLERS, **overrides) -> tuple
             continue
         results[name] = r
         rows[name] = {"controller": name, "status": "ok", "loop": loop, **comparison_row(r, c), **tracking_row(r),
-                      "gains": c.gains}
+                      **position_row(r, scenario.reference), "gains": c.gains}
     return results, rows
 
 

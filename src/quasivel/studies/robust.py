@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, SimulationError
+from ..guidance.references import refuse_pose
 from ..model.kinematics import PITCH_SINGULARITY_MARGIN
 from .robust_terms import (box_maximum, coriolis_times, corner_factors, damping_times, delta_terms,
                            entry_partials, restoring_many)
@@ -356,6 +357,7 @@ def robust_bound(scenario, spec: UncertaintySpec | str | Path | None = None, *, 
     from ..sim.scenarios import Scenario, load_scenario
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    refuse_pose(sc.reference, "quasivel robust (the robustness bound)", sc.source)
     law = sc.controller
     if not isinstance(law, GVCController):
         raise ConfigError(f"the bound of (37) is for the GVC law (13), not '{law.name}'", key="controller.type")
