@@ -180,7 +180,7 @@ def test_unknown_vehicle_name_lists_the_builtins():
 def test_every_builtin_vehicle_is_valid():
     """The reference against which the malformed cases are one change away."""
     assert quasivel.builtin_vehicles() == ["airship_as500", "bluerov2_heavy", "cybership2", "cybership2_published",
-                                           "hovercraft", "underwater_250"]
+                                           "hovercraft", "rexrov", "underwater_250"]
     for name in quasivel.builtin_vehicles():
         quasivel.load_vehicle(name)
 

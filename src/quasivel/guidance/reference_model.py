@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["ReferenceModel", "derivatives", "tabulate"]
+__all__ = ["ReferenceModel", "derivatives", "tabulate", "rk4_step", "output"]
 
 
 def _vector(x, n: int, key: str, positive: bool, allow_inf: bool = False) -> np.ndarray:
@@ -155,15 +155,48 @@ def tabulate(model: ReferenceModel, r_table, eta0, dt: float, stride: int = 1):
     j = 0
     for i in range(N + 1):
         if keep[j] == i:
-            f, acc = derivatives(model, x, r_table[i])
-            out[j] = np.concatenate([x[:n], f[:n], acc])
+            out[j] = output(model, x, r_table[i])
             j += 1
         if i == N:
             break
-        r = r_table[i]
-        k1 = derivatives(model, x, r)[0]
-        k2 = derivatives(model, x + 0.5 * dt * k1, r)[0]
-        k3 = derivatives(model, x + 0.5 * dt * k2, r)[0]
-        k4 = derivatives(model, x + dt * k3, r)[0]
-        x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x = rk4_step(model, x, r_table[i], dt)
     return out
+
+
+def rk4_step(model: ReferenceModel, x, r, dt: float) -> np.ndarray:
+    """The state ``[eta_d, v_d, a_d]`` one classical RK4 step ``dt`` later, the target ``r`` held.
+
+    Parameters
+    ----------
+    model : ReferenceModel
+        The model.
+    x : array_like, shape (3n,)
+        State.
+    r : array_like, shape (n,)
+        Target pose (m, rad).
+    dt : float
+        Step (s).
+    """
+    x = np.asarray(x, dtype=float)
+    k1 = derivatives(model, x, r)[0]
+    k2 = derivatives(model, x + 0.5 * dt * k1, r)[0]
+    k3 = derivatives(model, x + 0.5 * dt * k2, r)[0]
+    k4 = derivatives(model, x + dt * k3, r)[0]
+    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def output(model: ReferenceModel, x, r) -> np.ndarray:
+    """``[eta_d, eta_d_dot, eta_d_ddot]`` (3n) of the state ``x`` with the target ``r``: what the outer loop reads.
+
+    Parameters
+    ----------
+    model : ReferenceModel
+        The model.
+    x : array_like, shape (3n,)
+        State.
+    r : array_like, shape (n,)
+        Target pose (m, rad).
+    """
+    n = model.dof
+    f, acc = derivatives(model, x, r)
+    return np.concatenate([np.asarray(x, dtype=float)[:n], f[:n], acc])

@@ -5,6 +5,8 @@ Topics (relative, so that a namespace or ``-r`` moves them):
 * in: ``odometry`` (``nav_msgs/Odometry``), ``cmd_vel`` (``geometry_msgs/TwistStamped``, nu_d; without it
   the scenario's reference), ``cmd_accel`` (``geometry_msgs/AccelStamped``, nu_d_dot; without it the
   difference of the last two ``cmd_vel``);
+* in, with a pose reference (:mod:`quasivel.guidance`): ``goal_pose`` (``geometry_msgs/PoseStamped``, a new
+  setpoint) and ``path`` (``nav_msgs/Path``, waypoints followed at ``path_speed``), :mod:`quasivel.ros2.goals`;
 * out: ``wrench`` (``geometry_msgs/WrenchStamped``, body frame), ``thrusters``
   (``std_msgs/Float64MultiArray``, N, in the order of ``[[thrusters]]``; with allocation), ``diagnostics``
   (``diagnostic_msgs/DiagnosticArray``);
@@ -41,6 +43,7 @@ PARAMETERS = {
     "on_fault": ("zero", "what to publish on stale or bad odometry: 'zero' or 'hold' (the last command)"),
     "frame_id": ("base_link", "header.frame_id of wrench (the body frame)"),
     "diagnostics_period": (1.0, "publish diagnostics this often (s), and at once when their level changes"),
+    "path_speed": (0.2, "speed (m/s) along a path received on 'path' (a scenario with a pose reference), > 0"),
 }
 
 _GAIN_PARAM = {"boundary_layer": "phi"}  # a controller field -> its ROS parameter name
@@ -109,6 +112,12 @@ class ControllerNode:
         self.node.create_subscription(TwistStamped, "cmd_vel", self._on_cmd_vel, 10)
         self.node.create_subscription(AccelStamped, "cmd_accel", self._on_cmd_accel, 10)
         self.node.create_service(Trigger, "reset_integrator", self._on_reset)
+        if self.loop.guidance is not None:
+            from geometry_msgs.msg import PoseStamped
+            from nav_msgs.msg import Path
+
+            self.node.create_subscription(PoseStamped, "goal_pose", self._on_goal_pose, 10)
+            self.node.create_subscription(Path, "path", self._on_path, 10)
 
         self._odom = None          # (stamp_ns, eta, nu, arrival_ns) of the last good odometry
         self._last_stamp = None    # stamp of the last odometry a command was computed for (trigger = odometry)
@@ -155,9 +164,9 @@ class ControllerNode:
                 return f"convention must be one of {', '.join(frames.CONVENTIONS)}, got {value!r}"
             if name == "on_fault" and value not in ("zero", "hold"):
                 return f"on_fault must be 'zero' or 'hold', got {value!r}"
-            if name in ("period", "odometry_timeout", "diagnostics_period"):
+            if name in ("period", "odometry_timeout", "diagnostics_period", "path_speed"):
                 if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                    return f"{name} must be a finite number of seconds > 0, got {value!r}"
+                    return f"{name} must be a finite number > 0 ({'m/s' if name == 'path_speed' else 's'}), got {value!r}"
                 if name == "period":
                     period = float(value)
             field = {v: k for k, v in _GAIN_PARAM.items()}.get(name, name)
@@ -189,6 +198,8 @@ class ControllerNode:
 
         law = RealTimeLaw(controller, period=period)  # raises with the controller's reason; the old law stays
         self.loop.law, self.loop.period = law, law.period
+        if self.loop.guidance is not None:  # the reference model steps over the new period
+            self.loop.guidance.hold = max(1, round(law.period / self.loop.guidance.dt))
 
     def _start_timer(self):
         if self._timer is not None:
@@ -227,6 +238,30 @@ class ControllerNode:
             self._cmd_accel = messages.accel_to_nu_dot(msg, self.convention, self.plane)
         except ValueError as exc:
             self.node.get_logger().error(str(exc))
+
+    def _on_goal_pose(self, msg):
+        from .goals import goal_to_eta
+
+        try:
+            eta = goal_to_eta(msg, self.convention, self.plane)
+        except ValueError as exc:
+            self.node.get_logger().error(f"goal_pose not used: {exc}")
+            return
+        self.loop.guidance.set_setpoint(eta)
+        self.node.get_logger().info(f"goal_pose: holding {np.round(eta, 4).tolist()} (NED, as eta)")
+
+    def _on_path(self, msg):
+        from ..errors import ConfigError as _ConfigError
+        from .goals import path_to_points
+
+        try:
+            points = path_to_points(msg, self.convention, self.plane)
+            self.loop.guidance.set_path(points, float(self.node.get_parameter("path_speed").value),
+                                        self.node.get_clock().now().nanoseconds * 1e-9)
+        except (ValueError, _ConfigError) as exc:
+            self.node.get_logger().error(f"path not used: {exc}")
+            return
+        self.node.get_logger().info(f"path: {len(points)} waypoints at {self.node.get_parameter('path_speed').value} m/s")
 
     def _on_reset(self, request, response):
         self.loop.reset_integrator()

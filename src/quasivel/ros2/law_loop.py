@@ -4,7 +4,9 @@
 ``quasivel replay`` (:mod:`quasivel.ros2.replay`) compute at each control tick k, and what the
 compiled closed loop computes with the discrete integrator (``quasivel.sim._kernel.advance``):
 
-1. the desired velocity ``nu_d(t_k)``, ``nu_d_dot(t_k)`` (the scenario's reference, or given);
+1. the desired velocity ``nu_d(t_k)``, ``nu_d_dot(t_k)`` (the scenario's reference, or given); with a
+   pose reference, the outer loop's at the measurement (:class:`quasivel.guidance.online.GuidanceLoop`:
+   the reference model and ``nu_d = J(eta)^-1 (eta_d_dot - K_p e)``);
 2. the law at the measurement, ``tau_k = law(y_eta, y_nu, z_k, nu_d, nu_d_dot)``: the compiled
    law of :class:`~quasivel.control.RealTimeLaw` (GVC (13), or a baseline), with its saturation and
    beta term;
@@ -20,6 +22,8 @@ import numpy as np
 
 from ..control import RealTimeLaw
 from ..errors import ConfigError
+from ..guidance.online import GuidanceLoop
+from ..guidance.references import PoseReference
 
 __all__ = ["LawLoop", "Command"]
 
@@ -61,7 +65,14 @@ class LawLoop:
                               "vehicle does not have: set it to false", source=scenario.source,
                               key="controller.current_feedforward")
         self.scenario = scenario
-        self.law = RealTimeLaw.from_scenario(scenario, controller)
+        self.guidance = None
+        if isinstance(scenario.reference, PoseReference):
+            ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
+            self.law = RealTimeLaw(ctrl, period=scenario.control_period)
+            dt = float(scenario.options.get("dt") or scenario.control_period)
+            self.guidance = GuidanceLoop(scenario.reference, dt, max(1, round(scenario.control_period / dt)))
+        else:
+            self.law = RealTimeLaw.from_scenario(scenario, controller)
         self.n = self.law.n
         self.period = self.law.period
         self.reference = scenario.reference
@@ -120,17 +131,23 @@ class LawLoop:
             A non-finite or wrongly sized input (nothing is computed, z is unchanged).
         """
         n = self.n
-        if nu_d is None:
-            nu_d, ref_dot = self.desired(t)
-            nu_d_dot = ref_dot if nu_d_dot is None else nu_d_dot
-        nu_d = np.ascontiguousarray(nu_d, dtype=float)
-        nu_d_dot = np.zeros(n) if nu_d_dot is None else np.ascontiguousarray(nu_d_dot, dtype=float)
-        x = self._x
         eta, nu = np.asarray(eta, dtype=float).ravel(), np.asarray(nu, dtype=float).ravel()
         if eta.size != n or nu.size != n:
             from ..errors import ArgumentError
 
             raise ArgumentError(f"eta and nu must have {n} entries each, got {eta.size} and {nu.size}")
+        if nu_d is None and self.guidance is not None:
+            if not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
+                from ..errors import ArgumentError
+
+                raise ArgumentError("eta and nu must be finite (the outer loop reads them)")
+            nu_d, nu_d_dot = self.guidance.step(t, eta, nu, advance=integrate)
+        elif nu_d is None:
+            nu_d, ref_dot = self.desired(t)
+            nu_d_dot = ref_dot if nu_d_dot is None else nu_d_dot
+        nu_d = np.ascontiguousarray(nu_d, dtype=float)
+        nu_d_dot = np.zeros(n) if nu_d_dot is None else np.ascontiguousarray(nu_d_dot, dtype=float)
+        x = self._x
         x[:n], x[n : 2 * n], x[2 * n :] = eta, nu, self.z
         z_k = self.z.copy()
         tau = self.law(x, nu_d, nu_d_dot)

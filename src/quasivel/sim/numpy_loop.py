@@ -338,7 +338,8 @@ def simulate_numpy(
     z = np.zeros(n)
     history = [(e.copy(), nu.copy())]  # [eta, nu] at every step start, for the delayed measurement
     if guided:  # the reference model by its NumPy form, one row per tick; the outer loop's output held
-        pose = reference.tabulate(eta_init, dt, n_steps, hold, compiled=False)
+        start = att.measured(e, noise[0, :n])  # the first measurement, as the kernel
+        pose = reference.tabulate(start, dt, n_steps, hold, compiled=False)
         held = [np.zeros(n), np.zeros(n)]
 
     def nu_c_at(t, e_, nu_):
@@ -453,7 +454,7 @@ def simulate_numpy(
                   "discrete": discrete},
         thrust=arr["f"] if allocation else None, thrust_cmd=arr["f_cmd"] if allocation else None,
         quaternion=arr["q"] if att.quaternion else None,
-        eta_d=reference.tabulate(eta_init, dt, n_steps, 1, compiled=False)[: len(arr["t"]), :n] if guided else None,
+        eta_d=reference.tabulate(start, dt, n_steps, 1, compiled=False)[: len(arr["t"]), :n] if guided else None,
     )
     if stop is None:
         return result

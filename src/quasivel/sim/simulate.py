@@ -181,7 +181,8 @@ def simulate_closed_loop(
         E.g. :class:`~quasivel.control.GVCController`; its ``model`` may differ from ``plant``.
     reference : VelocityReference or PoseReference
         Desired velocity nu_d(t); or a pose reference (:mod:`quasivel.guidance`): its reference
-        model is tabulated at the control ticks from ``eta0`` and the kinematic outer loop turns
+        model is tabulated at the control ticks, from rest at the controller's first measurement of
+        the pose (``eta0`` without sensors), and the kinematic outer loop turns
         each tick's measured pose into nu_d and nu_d_dot (with the discrete integrator, implied;
         6 DOF with Euler angles or a plane). ``Result.eta_d`` then holds the desired pose.
     t_final, dt : float
@@ -262,8 +263,11 @@ def simulate_closed_loop(
     log_t = np.empty(K)
     log = np.empty((K, _kernel.log_width(n, ne, kf)))  # rows [x, nu_d, tau_cmd, tau, L, f, f_cmd]
     c_law = controller.kernel_arrays()
-    ref_arrays, eta_d = reference_arrays(reference, x[:n], dt, n_steps, hold, log_every) if guided else \
-        (reference.kernel_arrays(), None)
+    if guided:  # the reference model starts at rest at the controller's first measurement, as on a vehicle
+        first = x[:n] + (sens.noise[0, :n] if sens.noise.shape[0] else 0.0)
+        ref_arrays, eta_d = reference_arrays(reference, first, dt, n_steps, hold, log_every)
+    else:
+        ref_arrays, eta_d = reference.kernel_arrays(), None
     status, steps, k = kernel_for(n, plane, attitude, _structures.features_on(env, act, sens, flags))(
         x, 0.0, float(dt), n_steps, hold, log_every, plant_arrays(plant), c_law,
         _structures.law_extras(controller, c_law), env, act, sens, flags, ref_arrays, log_t, log,
