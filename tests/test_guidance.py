@@ -152,9 +152,13 @@ def test_reference_model_reaches_the_target_within_its_limits_and_is_one_traject
     np.testing.assert_allclose(eta_d[-1], [5.0, -2.0, 1.0], atol=1e-3)
     assert np.all(np.abs(v) <= m.v_max * (1 + 1e-9)) and np.all(np.abs(a) <= m.a_max * (1 + 1e-9))
     assert np.max(np.abs(v[:, 0])) > 0.29  # the limit is reached, not avoided
-    # eta_d_dot and eta_d_ddot are the derivatives of eta_d and eta_d_dot (one consistent trajectory)
-    np.testing.assert_allclose(np.gradient(eta_d, dt, axis=0)[1:-1], v[1:-1], atol=2e-4)
-    np.testing.assert_allclose(np.gradient(v, dt, axis=0)[2:-2], a[2:-2], atol=2e-3)
+    # eta_d_dot and eta_d_ddot are the derivatives of eta_d and eta_d_dot (one consistent trajectory): their
+    # integrals give eta_d and eta_d_dot back (a_d jumps where a limit starts to hold: the trapezoid of the samples
+    # is off there by up to a dt / 2, 4e-4 m/s here)
+    from scipy.integrate import cumulative_trapezoid
+
+    np.testing.assert_allclose(cumulative_trapezoid(v, dx=dt, axis=0), eta_d[1:] - eta_d[0], atol=1e-4)
+    np.testing.assert_allclose(cumulative_trapezoid(a, dx=dt, axis=0), v[1:] - v[0], atol=1e-3)
 
 
 def test_reference_model_without_limits_is_the_third_order_filter():
@@ -295,7 +299,8 @@ def test_guidance_keys_get_one_line_errors(changes, key, words):
 def test_a_trajectory_file(tmp_path):
     csv = tmp_path / "traj.csv"
     csv.write_text("t,x,y,z,phi,theta,psi\n0,0,0,1,0,0,0\n10,2,0,1,0,0,0\n20,2,2,1,0,0,1.5\n")
-    d = _with(reference={"type": "trajectory", "file": "traj.csv"}, t_final=30.0)
+    d = _with(reference={"type": "trajectory", "file": "traj.csv"}, t_final=80.0,
+              guidance={"K_p": 0.3, "reference_model": {"omega": 0.5}})
     sc = scenario_from_dict(d, source=str(tmp_path / "s.toml"))
     assert sc.reference.kind == "trajectory" and sc.reference.times.tolist() == [0, 10, 20]
     r = sc.simulate()
@@ -343,3 +348,29 @@ def test_the_outer_loop_gain_rule_of_the_docs():
         eta = eta + dt * (J(eta) @ nu_d)  # the kinematics with nu = nu_d
     expected = np.array([1.0, -1.0, 0.5]) * (1 - np.exp(-K_p * N * dt))
     np.testing.assert_allclose(eta, expected, atol=0.02)
+
+
+def test_the_online_cascade_is_the_kernel_s_and_takes_new_goals():
+    """GuidanceLoop + LawLoop + PlantStepper (what the ROS 2 nodes run) == the compiled cascade; a new
+    setpoint moves the reference model there smoothly from where it is."""
+    from quasivel.ros2.law_loop import LawLoop
+    from quasivel.sim.stepper import PlantStepper
+
+    sc = qv.load_scenario("bluerov2_station_keeping")
+    r = sc.simulate(t_final=6.0)
+    st, loop = PlantStepper.from_scenario(sc), LawLoop(sc)
+    while st.t < 6.0 - 1e-9:
+        cmd = loop.step(st.t, *st.measurement())
+        st.advance(f_cmd=cmd.f_cmd)
+    eta, nu = st.truth()
+    assert np.max(np.abs(eta - r.eta[-1])) < 1e-12 and np.max(np.abs(nu - r.nu[-1])) < 1e-12
+    g = loop.guidance
+    before = g.state[:6].copy()
+    g.set_setpoint([5.0, 0.0, 2.0, 0.0, 0.0, np.pi])
+    for k in range(3):
+        g.step(6.0 + 0.1 * k, eta, nu)
+    # smooth: no jump to the new goal, 4 m away; the model moves on at most at v_max = 0.2 m/s (0.3 s here)
+    assert np.max(np.abs(g.state[:3] - before[:3])) < 0.3 * 0.2 + 1e-3
+    for k in range(3, 3000):
+        g.step(6.0 + 0.1 * k, eta, nu)
+    np.testing.assert_allclose(g.state[:6], [5.0, 0.0, 2.0, 0.0, 0.0, np.pi], atol=1e-3)

@@ -27,7 +27,7 @@ def test_python_example_runs(tmp_path, monkeypatch):
 
 
 def test_vehicle_and_scenario_examples_load_and_run(tmp_path):
-    vehicle_toml, scenario_toml = _blocks("toml")
+    vehicle_toml, scenario_toml, _ = _blocks("toml")
     (tmp_path / "my_rov.toml").write_text(vehicle_toml)
     (tmp_path / "my_test.toml").write_text(scenario_toml)
     v = qv.load_vehicle(tmp_path / "my_rov.toml")
@@ -37,3 +37,19 @@ def test_vehicle_and_scenario_examples_load_and_run(tmp_path):
     r = sc.simulate(t_final=5.0)
     assert len(r.t) == 5.0 / 0.001 / 10 + 1
     assert np.all(np.abs(r.tau) <= v.tau_max)
+
+
+def test_the_guidance_example_runs(tmp_path):
+    """The pose-reference block of "Above velocity", as the [reference] and [guidance] of bluerov2_current."""
+    import tomllib
+
+    from quasivel import _config
+    from quasivel.sim.scenarios import scenario_from_dict
+
+    _, _, guidance_toml = _blocks("toml")
+    path = _config.builtin_path("scenarios", "bluerov2_current")
+    data = {**_config.read_toml(path), **tomllib.loads(guidance_toml)}
+    sc = scenario_from_dict(data, source=str(path))
+    assert sc.reference.kind == "waypoints" and sc.reference.K_p.tolist() == [0.3, 0.3, 0.3, 0.8, 0.8, 0.8]
+    r = sc.simulate(t_final=30.0)
+    assert r.eta_d is not None and np.max(np.abs(r.eta[:, :3] - r.eta_d[:, :3])) < 0.5

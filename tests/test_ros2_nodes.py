@@ -92,6 +92,49 @@ def test_lockstep_closed_loop_equals_quasivel_run(name, convention, tmp_path):
     assert err.max() <= 1e-9
 
 
+@pytest.mark.parametrize("name", ["rexrov_square", "bluerov2_station_keeping"])
+def test_lockstep_with_a_pose_reference_equals_quasivel_run(name, tmp_path):
+    """The outer loop and the reference model in the controller node (GuidanceLoop) == the compiled cascade."""
+    test_lockstep_closed_loop_equals_quasivel_run(name, "enu_flu", tmp_path)
+
+
+def test_goal_pose_and_path_reach_the_guidance(tmp_path):
+    """A goal_pose and a path, in ENU, become the NED setpoint and waypoints of the node's outer loop."""
+    ns = _ns()
+    ctrl = _start("controller", "bluerov2_station_keeping", ns)
+    probe = Probe(ns)
+    try:
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import Path
+
+        goal_pub = probe.node.create_publisher(PoseStamped, "goal_pose", 10)
+        path_pub = probe.node.create_publisher(Path, "path", 10)
+        assert probe.until(lambda: len(probe.wrench) > 3, 60, publish=probe.odometry), "no wrench"
+        goal = PoseStamped()
+        goal.pose.position.x, goal.pose.position.y, goal.pose.position.z = 2.0, 1.0, -3.0  # ENU: east, north, up
+        goal.pose.orientation.w = 1.0  # ROS yaw 0 = facing east = NED psi pi/2
+        path = Path()
+        for east, north in ((0.0, 0.0), (0.0, 5.0), (3.0, 5.0)):
+            p = PoseStamped()
+            p.pose.position.x, p.pose.position.y, p.pose.position.z = east, north, -2.0
+            p.pose.orientation.w = 1.0
+            path.poses.append(p)
+        probe.spin(1.0, publish=lambda: (probe.odometry(), goal_pub.publish(goal)), every=0.2)
+        probe.spin(1.0, publish=lambda: (probe.odometry(), path_pub.publish(path)), every=0.2)
+        bad = Path()
+        bad.poses.append(path.poses[0])
+        probe.spin(0.6, publish=lambda: (probe.odometry(), path_pub.publish(bad)), every=0.2)
+        alive = ctrl.poll() is None
+    finally:
+        probe.close()
+        log = _stop(ctrl)
+    assert alive, log
+    assert "goal_pose: holding [1.0, 2.0, 3.0, 0.0, -0.0, 1.5708]" in log or \
+        "goal_pose: holding [1.0, 2.0, 3.0, 0.0, 0.0, 1.5708]" in log, log
+    assert "path: 3 waypoints at 0.2 m/s" in log, log
+    assert "path not used: a path needs at least 2 poses, got 1" in log, log
+
+
 def test_lockstep_without_a_controller_is_a_one_line_error():
     sim = subprocess.run(_cmd("simulator", "case3", _ns(), "--lockstep", "--timeout", "2"), env=_env(),
                          capture_output=True, text=True, timeout=120)

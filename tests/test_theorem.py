@@ -18,7 +18,11 @@ GAINS = {6: ([10.0] * 6, [10.0] * 6, [1.5] * 6), 3: ([10.0, 10.0, 5.0], [8.0, 8.
 def _run(name, controller_cls=qv.GVCController, dt=1e-3, t_final=20.0):
     v = qv.load_vehicle(name)
     n = v.dof
-    c = controller_cls(v, *GAINS[n])  # exact model, no tau_max
+    # gains per kg for the heavy vehicles (the 1863 kg RexROV): k_D / M and k_I / M, and so the decay rate,
+    # as for the 250 kg vehicle
+    k_D, k_I, Lam = GAINS[n]
+    scale = max(1.0, v.mass / 250.0)
+    c = controller_cls(v, [scale * k for k in k_D], [scale * k for k in k_I], Lam)  # exact model, no tau_max
     rng = np.random.default_rng(11)
     nu0 = rng.normal(size=n) * 0.3
     z0 = rng.normal(size=n) * 0.2
