@@ -49,6 +49,7 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/cold.py
 	$(BIN)/python benchmarks/run.py
 	$(BIN)/python benchmarks/ros2.py
+	$(BIN)/python benchmarks/guidance.py
 
 clean:
 	rm -rf $(VENV) .numba_cache results build dist src/*.egg-info

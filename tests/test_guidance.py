@@ -82,7 +82,7 @@ def test_outer_loop_numpy_compiled_and_independent_agree(n, plane):
         y = np.concatenate([eta, nu])
         pose = np.concatenate([eta_d, ed, edd]).reshape(1, 3 * n)
         T = np.zeros((1, 2 * n))
-        outer_loop_row(y, pose, 0, K_p, T, 0, plane == "vertical", n)
+        outer_loop_row(y, pose, 0, K_p, T, 0, plane == "vertical", False, n)
         scale = 1.0 + np.max(np.abs(b_dot))
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * (1 + np.max(np.abs(b))))
         np.testing.assert_allclose(a_dot, b_dot, rtol=0, atol=1e-12 * scale)
@@ -287,7 +287,6 @@ def _with(**changes):
     ({"reference": {"type": "circle", "radius": 2.0}}, "reference.speed", "needs"),
     ({"reference": {"type": "sinusoids"}}, "guidance", "pose reference"),
     ({"controller__integrator": "continuous"}, "controller.integrator", "discrete"),
-    ({"simulation": {"attitude": "quaternion"}}, "simulation.attitude", "Euler"),
 ])
 def test_guidance_keys_get_one_line_errors(changes, key, words):
     with pytest.raises(ConfigError) as exc:
@@ -374,3 +373,63 @@ def test_the_online_cascade_is_the_kernel_s_and_takes_new_goals():
     for k in range(3, 3000):
         g.step(6.0 + 0.1 * k, eta, nu)
     np.testing.assert_allclose(g.state[:6], [5.0, 0.0, 2.0, 0.0, 0.0, np.pi], atol=1e-3)
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_the_quaternion_outer_loop_agrees_and_is_regular_at_pitch_90(seed):
+    """(G1q)-(G2q): compiled == NumPy; equal to the Euler form on the reference (feed-forward); its
+    derivative is the derivative along the quaternion's own motion, also at pitch 90 deg exactly."""
+    from quasivel.guidance.outer_loop import outer_loop_quaternion
+    from quasivel.model.attitude import Tquat, quat_from_euler, quat_normalize
+
+    rng = np.random.default_rng(seed)
+    for pitch in (rng.uniform(-1.2, 1.2), np.pi / 2):
+        eta, nu, eta_d, ed, edd, K_p = _random_state(rng, 6)
+        eta[4] = pitch
+        q = quat_from_euler(*eta[3:])
+        a, a_dot = outer_loop_quaternion(eta[:3], q, nu, eta_d, ed, edd, K_p)
+        assert np.all(np.isfinite(a)) and np.all(np.isfinite(a_dot))
+        T = np.zeros((1, 12))
+        outer_loop_row(np.concatenate([eta, nu]), np.concatenate([eta_d, ed, edd])[None], 0, K_p, T, 0, False,
+                       True, 6)
+        np.testing.assert_allclose(T[0, :6], a, atol=1e-12 * (1 + np.abs(a).max()))
+        np.testing.assert_allclose(T[0, 6:], a_dot, atol=1e-12 * (1 + np.abs(a_dot).max()))
+        from quasivel.model.attitude import Rquat
+
+        p_dot, nu_dot, jerk = Rquat(q) @ nu[:3], rng.normal(size=6), rng.normal(size=6)
+
+        def at(s):
+            qs = quat_normalize(q + s * Tquat(q) @ nu[3:] + 0.5 * s * s * Tquat(q) @ nu_dot[3:])
+            return outer_loop_quaternion(eta[:3] + s * p_dot, qs, nu + s * nu_dot, eta_d + s * ed + 0.5 * s * s * edd,
+                                         ed + s * edd + 0.5 * s * s * jerk, edd + s * jerk, K_p)[0]
+
+        h = 1e-5
+        fd = (at(h) - at(-h)) / (2 * h)
+        assert np.max(np.abs(fd - a_dot)) < 1e-5 * (1 + np.abs(a_dot).max())
+    # on the reference: nu_d is the feed-forward J(eta_d)^-1 eta_d_dot of both forms
+    eta = np.array([0.5, -1.0, 2.0, 0.2, -0.4, 1.0])
+    ed = rng.normal(size=6)
+    A = outer_loop(eta, np.zeros(6), eta, ed, np.zeros(6), np.ones(6), attitude="quaternion")[0]
+    B = outer_loop(eta, np.zeros(6), eta, ed, np.zeros(6), np.ones(6))[0]
+    np.testing.assert_allclose(A, B, atol=1e-13)
+
+
+def test_quaternion_attitude_holds_the_vehicle_at_pitch_90():
+    """With quaternion attitude the cascade takes the BlueROV2 to pitch 90 deg and holds it there (compiled
+    == oracle); with Euler angles the same run stops at the singularity."""
+    sc = qv.load_scenario("bluerov2_station_keeping")
+    ref = setpoint([1.0, 0.0, 2.0, 0.0, np.pi / 2, np.pi], sc.reference.K_p, sc.reference.model)
+    o = {k: v for k, v in sc.options.items() if k not in ("sensors", "environment")}
+    o.update(attitude="quaternion", t_final=90.0)
+    r = qv.simulate_closed_loop(sc.plant, sc.controller, ref, **o)
+    from quasivel.model.attitude import quat_from_euler
+
+    q_d = quat_from_euler(0.0, np.pi / 2, np.pi)
+    angle = 2 * np.degrees(np.arccos(min(1.0, abs(float(r.quaternion[-1] @ q_d)))))
+    assert angle < 0.01 and np.linalg.norm(r.eta[-1, :3] - [1.0, 0.0, 2.0]) < 1e-3
+    short = {**o, "t_final": 25.0}
+    q = simulate_numpy(sc.plant, sc.controller, ref, **{k: v for k, v in short.items() if k != "log_every"})
+    k = qv.simulate_closed_loop(sc.plant, sc.controller, ref, **short)
+    assert np.max(np.abs(k.quaternion - q.quaternion)) < 1e-11 and np.max(np.abs(k.nu - q.nu)) < 1e-11
+    with pytest.raises(qv.SimulationError, match="singularity"):
+        qv.simulate_closed_loop(sc.plant, sc.controller, ref, **{**o, "attitude": "euler"})

@@ -2,7 +2,7 @@
 
 A law of the family (28) leaves the velocity error ``nu~`` with the dynamics (the paper's Sec. 3,
 with ``s = nu~ + Lambda z`` and ``z_dot = nu~``) ``M s_dot + (C + D + K_D) s + k_I z = 0``. About rest
-and per axis i (the diagonal entries ``M_ii``, ``D_lin,ii``, ``K_D,ii``), its poles are the roots of
+and per axis i (the diagonal entries ``M_ii``, ``D_lin,ii``, ``K_D,ii``), its poles are the roots of::
 
     lambda^2 + (a_i + Lambda_i) lambda + a_i Lambda_i + k_I,i / M_ii = 0,   a_i = (D_lin,ii + K_D,ii) / M_ii
 

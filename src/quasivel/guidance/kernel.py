@@ -1,7 +1,7 @@
 """The compiled form of the guidance layer: the outer loop and the reference model (numba).
 
 * :func:`outer_loop_row`, inlined into the closed loop (``quasivel.sim._kernel.advance``) at each
-  control tick: the desired velocity (1) and its exact derivative (2) of
+  control tick: the desired velocity (G1) and its exact derivative (G2) of
   :mod:`quasivel.guidance.outer_loop` from the controller's measurement and the pose table's row;
 * :func:`reference_model_table`: the limited third-order model of
   :mod:`quasivel.guidance.reference_model`, integrated by RK4 over a run's steps.
@@ -41,10 +41,66 @@ def _wrap(a):
 
 
 @_inline
-def outer_loop_row(y, pose, k, K_p, T, row, vertical, n):
+def _angular_quaternion(y, pose, k, K_p, T, row):
+    """The angular rows (G1q)-(G2q) of :func:`quasivel.guidance.outer_loop.outer_loop_quaternion`: the
+    body's quaternion from ``y``'s angles (a rotation, regular at any pitch), the desired one from ``pose``."""
+    hp, ht, hs = 0.5 * y[3], 0.5 * y[4], 0.5 * y[5]
+    cp, sp, ct, st, cy, sy = math.cos(hp), math.sin(hp), math.cos(ht), math.sin(ht), math.cos(hs), math.sin(hs)
+    q0, q1, q2, q3 = cp * ct * cy + sp * st * sy, sp * ct * cy - cp * st * sy, cp * st * cy + sp * ct * sy, \
+        cp * ct * sy - sp * st * cy
+    pd, td = pose[k, 3], pose[k, 4]
+    hp, ht, hs = 0.5 * pd, 0.5 * td, 0.5 * pose[k, 5]
+    cp, sp, ct, st, cy, sy = math.cos(hp), math.sin(hp), math.cos(ht), math.sin(ht), math.cos(hs), math.sin(hs)
+    d0, d1, d2, d3 = cp * ct * cy + sp * st * sy, sp * ct * cy - cp * st * sy, cp * st * cy + sp * ct * sy, \
+        cp * ct * sy - sp * st * cy
+    # q_e = q_d^* (x) q
+    e0 = d0 * q0 + d1 * q1 + d2 * q2 + d3 * q3
+    e1 = d0 * q1 - d1 * q0 - d2 * q3 + d3 * q2
+    e2 = d0 * q2 + d1 * q3 - d2 * q0 - d3 * q1
+    e3 = d0 * q3 - d1 * q2 + d2 * q1 - d3 * q0
+    s = 1.0 if e0 >= 0.0 else -1.0
+    # omega_r = T^-1(Theta_d) Theta_d_dot and its derivative
+    cf, sf, cth, sth = math.cos(pd), math.sin(pd), math.cos(td), math.sin(td)
+    a0, a1, a2 = pose[k, 9], pose[k, 10], pose[k, 11]
+    b0, b1, b2 = pose[k, 15], pose[k, 16], pose[k, 17]
+    r0 = a0 - sth * a2
+    r1 = cf * a1 + cth * sf * a2
+    r2 = -sf * a1 + cth * cf * a2
+    rd0 = -cth * a1 * a2 + b0 - sth * b2
+    rd1 = -sf * a0 * a1 + (-sth * a1 * sf + cth * cf * a0) * a2 + cf * b1 + cth * sf * b2
+    rd2 = -cf * a0 * a1 + (-sth * a1 * cf - cth * sf * a0) * a2 - sf * b1 + cth * cf * b2
+    # R(q_e)^T = I - 2 e0 S(eps) + 2 S(eps)^2, applied to omega_r and omega_r_dot
+    c0 = e2 * r2 - e3 * r1
+    c1 = e3 * r0 - e1 * r2
+    c2 = e1 * r1 - e2 * r0
+    b0 = r0 - 2.0 * e0 * c0 + 2.0 * (e2 * c2 - e3 * c1)
+    b1 = r1 - 2.0 * e0 * c1 + 2.0 * (e3 * c0 - e1 * c2)
+    b2 = r2 - 2.0 * e0 * c2 + 2.0 * (e1 * c1 - e2 * c0)
+    c0 = e2 * rd2 - e3 * rd1
+    c1 = e3 * rd0 - e1 * rd2
+    c2 = e1 * rd1 - e2 * rd0
+    g0 = rd0 - 2.0 * e0 * c0 + 2.0 * (e2 * c2 - e3 * c1)
+    g1 = rd1 - 2.0 * e0 * c1 + 2.0 * (e3 * c0 - e1 * c2)
+    g2 = rd2 - 2.0 * e0 * c2 + 2.0 * (e1 * c1 - e2 * c0)
+    p, q, r = y[9], y[10], y[11]
+    w0, w1, w2 = p - b0, q - b1, r - b2  # omega_e
+    f0 = 0.5 * (e0 * w0 + e2 * w2 - e3 * w1)  # eps_e_dot
+    f1 = 0.5 * (e0 * w1 + e3 * w0 - e1 * w2)
+    f2 = 0.5 * (e0 * w2 + e1 * w1 - e2 * w0)
+    T[row, 3] = b0 - 2.0 * K_p[3] * s * e1
+    T[row, 4] = b1 - 2.0 * K_p[4] * s * e2
+    T[row, 5] = b2 - 2.0 * K_p[5] * s * e3
+    T[row, 9] = -(q * b2 - r * b1) + g0 - 2.0 * K_p[3] * s * f0
+    T[row, 10] = -(r * b0 - p * b2) + g1 - 2.0 * K_p[4] * s * f1
+    T[row, 11] = -(p * b1 - q * b0) + g2 - 2.0 * K_p[5] * s * f2
+
+
+@_inline
+def outer_loop_row(y, pose, k, K_p, T, row, vertical, quat, n):
     """``T[row, :n] = nu_d`` and ``T[row, n:2n] = nu_d_dot`` from ``y = [eta, nu, ...]`` and ``pose[k]``.
 
-    ``pose[k] = [eta_d, eta_d_dot, eta_d_ddot]`` (3n); ``K_p`` (n, 1/s). 6 DOF with Euler angles,
+    ``pose[k] = [eta_d, eta_d_dot, eta_d_ddot]`` (3n); ``K_p`` (n, 1/s). 6 DOF with Euler angles
+    (``quat``: the attitude error on the quaternion of ``y``'s angles, :func:`_angular_quaternion`),
     or a plane (``vertical``: ``[x z theta]``, else ``[x y psi]``).
     """
     if n == 6:
@@ -58,10 +114,12 @@ def outer_loop_row(y, pose, k, K_p, T, row, vertical, n):
         ed0 = R00 * u + R01 * v + R02 * w
         ed1 = R10 * u + R11 * v + R12 * w
         ed2 = R20 * u + R21 * v + R22 * w
-        tt = st / ct
-        ed3 = p + sf * tt * q + cf * tt * r
-        ed4 = cf * q - sf * r
-        ed5 = sf / ct * q + cf / ct * r
+        ed3 = ed4 = ed5 = 0.0
+        if not quat:  # the Euler-angle rates (singular at cos theta = 0): only the Euler form reads them
+            tt = st / ct
+            ed3 = p + sf * tt * q + cf * tt * r
+            ed4 = cf * q - sf * r
+            ed5 = sf / ct * q + cf / ct * r
         e0 = y[0] - pose[k, 0]
         e1 = y[1] - pose[k, 1]
         e2 = y[2] - pose[k, 2]
@@ -84,13 +142,15 @@ def outer_loop_row(y, pose, k, K_p, T, row, vertical, n):
         vd1 = R01 * w0 + R11 * w1 + R21 * w2
         vd2 = R02 * w0 + R12 * w1 + R22 * w2
         T[row, 0], T[row, 1], T[row, 2] = vd0, vd1, vd2
-        T[row, 3] = w3 - st * w5  # T^-1 w_Theta
-        T[row, 4] = cf * w4 + ct * sf * w5
-        T[row, 5] = -sf * w4 + ct * cf * w5
-        # -omega x v_d + R^T w_p_dot
         T[row, 6] = -(q * vd2 - r * vd1) + R00 * wd0 + R10 * wd1 + R20 * wd2
         T[row, 7] = -(r * vd0 - p * vd2) + R01 * wd0 + R11 * wd1 + R21 * wd2
         T[row, 8] = -(p * vd1 - q * vd0) + R02 * wd0 + R12 * wd1 + R22 * wd2
+        if quat:
+            _angular_quaternion(y, pose, k, K_p, T, row)
+            return
+        T[row, 3] = w3 - st * w5  # T^-1 w_Theta
+        T[row, 4] = cf * w4 + ct * sf * w5
+        T[row, 5] = -sf * w4 + ct * cf * w5
         # d/dt(T^-1) w_Theta + T^-1 w_Theta_dot, along phi_dot = ed3, theta_dot = ed4
         T[row, 9] = -ct * ed4 * w5 + wd3 - st * wd5
         T[row, 10] = (-sf * ed3 * w4 + (-st * ed4 * sf + ct * cf * ed3) * w5 + cf * wd4 + ct * sf * wd5)

@@ -36,10 +36,13 @@ class GuidanceLoop:
         The reference model's RK4 step (s): the scenario's ``dt``.
     hold : int
         Steps per control tick (the period is ``hold dt``).
+    attitude : {"euler", "quaternion"}
+        The outer loop's attitude error (:func:`quasivel.guidance.outer_loop.outer_loop`).
     """
 
-    def __init__(self, reference: PoseReference, dt: float, hold: int):
+    def __init__(self, reference: PoseReference, dt: float, hold: int, attitude: str = "euler"):
         self.reference = reference
+        self.attitude = attitude
         self.dt, self.hold = float(dt), int(hold)
         self.t0 = 0.0  # the time the target's clock starts at
         self.state: np.ndarray | None = None
@@ -122,7 +125,7 @@ class GuidanceLoop:
             self.start(eta)
         n, ref = self.n, self.reference
         row = output(ref.model, self.state, self._target(t))
-        nu_d, nu_d_dot = outer_loop(eta, nu, row[:n], row[n:2 * n], row[2 * n:], ref.K_p, ref.plane)
+        nu_d, nu_d_dot = outer_loop(eta, nu, row[:n], row[n:2 * n], row[2 * n:], ref.K_p, ref.plane, self.attitude)
         self.desired_pose = row[:n].copy()
         if advance:
             x = self.state

@@ -1,6 +1,6 @@
 """Fossen's third-order reference model with velocity and acceleration limits (NumPy form).
 
-Fossen (2021, sec. 12.1.1), per DOF i, with ``x = [eta_d, v_d, a_d]`` and the target ``r(t)``:
+Fossen (2021, sec. 12.1.1), per DOF i, with ``x = [eta_d, v_d, a_d]`` and the target ``r(t)``::
 
     eta_d_dot = v_d
     v_d_dot   = a_d

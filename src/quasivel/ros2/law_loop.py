@@ -70,7 +70,8 @@ class LawLoop:
             ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
             self.law = RealTimeLaw(ctrl, period=scenario.control_period)
             dt = float(scenario.options.get("dt") or scenario.control_period)
-            self.guidance = GuidanceLoop(scenario.reference, dt, max(1, round(scenario.control_period / dt)))
+            self.guidance = GuidanceLoop(scenario.reference, dt, max(1, round(scenario.control_period / dt)),
+                                         scenario.options.get("attitude", "euler"))
         else:
             self.law = RealTimeLaw.from_scenario(scenario, controller)
         self.n = self.law.n

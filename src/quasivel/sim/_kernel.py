@@ -274,7 +274,7 @@ def advance(x, x0, i0, i1, clk, p, c, lx, env, act, sens, flags, T, ref, CT, lp,
                 euler_view(x, y, wk.R, v, n, ne)
             yy = y if (sensors or v == Q6) else x
             if feat is not None and guided:
-                outer_loop_row(yy, ref.pose, i // hold, ref.K_p, T, row, v == V3, n)
+                outer_loop_row(yy, ref.pose, i // hold, ref.K_p, T, row, v == V3, v == Q6, n)
                 for j in range(2 * n):
                     lp.nud[j] = T[row, j]
             if feat is not None and ff:

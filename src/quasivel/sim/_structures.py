@@ -186,6 +186,31 @@ def euler_from_quat(q: np.ndarray) -> np.ndarray:
     return np.column_stack([np.arctan2(r21, r22), -np.arcsin(np.clip(r20, -1.0, 1.0)), np.arctan2(r10, r00)])
 
 
+def first_measurement(eta0: np.ndarray, offsets: np.ndarray | None, quaternion: bool) -> np.ndarray:
+    """The controller's measurement of the pose at t = 0 (Euler angles), as ``measure`` of the kernel takes it.
+
+    ``eta0 + offsets`` with Euler angles; with a quaternion the angle offsets are a rotation,
+    ``q(eta0) (x) q(offsets)`` (:func:`quasivel.model.sensors.measure`).
+
+    Parameters
+    ----------
+    eta0 : ndarray, shape (n,)
+        The initial pose (m, rad).
+    offsets : ndarray, shape (n,), or None
+        Bias plus noise of tick 0 (None: no sensors).
+    quaternion : bool
+        Quaternion attitude.
+    """
+    eta0 = np.asarray(eta0, dtype=float)
+    if offsets is None:
+        return eta0.copy()
+    if not quaternion:
+        return eta0 + offsets
+    a, b = quat_from_euler(*eta0[3:6]), quat_from_euler(*offsets[3:6])
+    q = np.array([a[0] * b[0] - a[1:] @ b[1:], *(a[0] * b[1:] + b[0] * a[1:] + np.cross(a[1:], b[1:]))])
+    return np.concatenate([eta0[:3] + offsets[:3], euler_from_quat(q[None, :])[0]])
+
+
 def quaternion_state(x: np.ndarray) -> np.ndarray:
     """``[eta (6, Euler), nu, z]`` -> ``[p, q, nu, z]`` (19 entries).
 

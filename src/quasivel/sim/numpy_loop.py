@@ -296,8 +296,6 @@ def simulate_numpy(
         raise ConfigError("t_final and control_period must be whole multiples of dt", key="dt")
     h = hold * dt
     guided = isinstance(reference, PoseReference)
-    if guided and attitude == "quaternion":
-        raise ConfigError("a pose reference runs with Euler angles for now", key="attitude")
     discrete = integrator == "discrete" or sensors is not None or guided
     att = _Attitude(n, plane, attitude == "quaternion")
     current = _CurrentTable(environment, t_final)
@@ -359,7 +357,8 @@ def simulate_numpy(
             y_eta, y_nu, z_k = att.euler(e), nu, z
         if guided:
             row = pose[k]
-            held[:] = outer_loop(y_eta, y_nu, row[:n], row[n:2 * n], row[2 * n:], reference.K_p, reference.plane)
+            held[:] = outer_loop(y_eta, y_nu, row[:n], row[n:2 * n], row[2 * n:], reference.K_p, reference.plane,
+                                 attitude)
         nu_d, nu_d_dot = held if guided else reference.evaluate_numpy(t)
         sig = controller(y_eta, y_nu, z_k, nu_d, nu_d_dot)
         tau_cmd = sig.tau_cmd

@@ -358,9 +358,6 @@ def scenario_from_dict(data: dict[str, Any], *, source: str | None = None, name:
             raise ConfigError("a pose reference runs the outer loop at the control ticks, with the discrete "
                               "integrator: set integrator = \"discrete\" (or leave it out)", source=source,
                               key="controller.integrator")
-        if options.get("attitude") == "quaternion":
-            raise ConfigError("a pose reference (the outer loop of quasivel.guidance) runs with Euler angles for now",
-                              source=source, key="simulation.attitude")
         options["integrator"] = "discrete"
     else:
         try:

@@ -231,9 +231,6 @@ def simulate_closed_loop(
     _check_compatible(plant, controller, reference)
     guided = isinstance(reference, PoseReference)
     if guided:
-        if attitude == "quaternion":
-            raise ConfigError("a pose reference (the outer loop of quasivel.guidance) runs with Euler angles for now: "
-                              "set attitude = \"euler\"", key="attitude")
         if reference.plane != getattr(plant, "plane", None) and plant.dof == 3:
             raise ConfigError(f"the pose reference is in the {reference.plane or 'horizontal'} plane, the plant in the "
                               f"{getattr(plant, 'plane', None) or 'horizontal'} plane", key="reference")
@@ -248,6 +245,7 @@ def simulate_closed_loop(
     plane = getattr(plant, "plane", None)
     v = _kernel.variant(n, plane, attitude)
     x = _initial_state(n, eta0, nu0, z0, check_pitch=v != _kernel.Q6)
+    eta_start = x[:n].copy()  # the initial pose with Euler angles, before a quaternion state replaces them
     bounds = DivergenceBounds.for_loop(plant, controller, reference, x, t_final)
     lim = bounds.kernel_arrays()
     if v == _kernel.Q6:
@@ -264,7 +262,8 @@ def simulate_closed_loop(
     log = np.empty((K, _kernel.log_width(n, ne, kf)))  # rows [x, nu_d, tau_cmd, tau, L, f, f_cmd]
     c_law = controller.kernel_arrays()
     if guided:  # the reference model starts at rest at the controller's first measurement, as on a vehicle
-        first = x[:n] + (sens.noise[0, :n] if sens.noise.shape[0] else 0.0)
+        first = _structures.first_measurement(eta_start, sens.noise[0, :n] if sens.noise.shape[0] else None,
+                                              v == _kernel.Q6)
         ref_arrays, eta_d = reference_arrays(reference, first, dt, n_steps, hold, log_every)
     else:
         ref_arrays, eta_d = reference.kernel_arrays(), None
