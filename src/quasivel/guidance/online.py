@@ -3,7 +3,7 @@
 :class:`GuidanceLoop` is what the closed loop of :func:`quasivel.simulate_closed_loop` computes
 at each tick with a pose reference, written for a program that receives the measurements one by
 one (the ROS 2 controller, :mod:`quasivel.ros2.law_loop`): the reference model's state ``x_k``
-(explicit, :attr:`GuidanceLoop.state`), its output ``[eta_d, eta_d_dot, eta_d_ddot]`` at the tick,
+(explicit, ``GuidanceLoop.state``), its output ``[eta_d, eta_d_dot, eta_d_ddot]`` at the tick,
 the outer loop's ``nu_d``, ``nu_d_dot`` at the measurement, and then ``x_{k+1}``: ``hold`` RK4 steps
 of ``dt`` with the target held over each (:func:`quasivel.guidance.reference_model.rk4_step`), as
 the table the kernel reads is built. The reference model starts at the first measured pose.
