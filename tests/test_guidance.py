@@ -197,9 +197,11 @@ def test_the_cascade_in_both_planes(scenario, points):
     ref = waypoints(points, 0.5, [0.3, 0.3, 0.5], _model(omega=[0.6, 0.6, 1.0]), plane, turn_rate=0.5)
     o = {**base.options, "t_final": 30.0}
     r = qv.simulate_closed_loop(base.plant, base.controller, ref, **o)
-    q = simulate_numpy(base.plant, base.controller, ref, **{k: v for k, v in o.items() if k != "log_every"})
+    short = {**o, "t_final": 5.0}  # the oracle's NumPy loop is slow at case3_vertical's dt = 1 ms
+    k = qv.simulate_closed_loop(base.plant, base.controller, ref, **short)
+    q = simulate_numpy(base.plant, base.controller, ref, **{k: v for k, v in short.items() if k != "log_every"})
     for a in ("eta", "nu", "tau"):
-        assert np.max(np.abs(getattr(r, a) - getattr(q, a))) <= 1e-10 * (1 + np.max(np.abs(getattr(q, a)))), a
+        assert np.max(np.abs(getattr(k, a) - getattr(q, a))) <= 1e-10 * (1 + np.max(np.abs(getattr(q, a)))), a
     m = position_metrics(r.t, r.eta, r.eta_d, ref)
     assert m["position_error"]["max_abs"] < 0.5
     assert r.eta_d.shape == r.eta.shape and np.allclose(r.eta_d[0], r.eta[0])
@@ -234,8 +236,11 @@ def test_run_writes_the_desired_pose_and_the_position_metrics(tmp_path):
     from quasivel.cli import main
 
     out = tmp_path / "run"
-    res = CliRunner().invoke(main, ["run", "rexrov_square", "--out", str(out), "--t-final", "20", "--no-plots"])
+    res = CliRunner().invoke(main, ["run", "rexrov_square", "--out", str(out), "--t-final", "20"])
     assert res.exit_code == 0, res.output
+    assert (out / "path.png").stat().st_size > 0 and (out / "position_errors.png").stat().st_size > 0
+    page = (out / "report.html").read_text()
+    assert "Track and desired track" in page and "Position metrics" in page and 'id="fig-run-pose_errors"' in page
     assert "RMS position error" in res.output
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     for c in ("x_d", "y_d", "z_d", "phi_d", "theta_d", "psi_d"):

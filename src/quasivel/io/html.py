@@ -224,7 +224,53 @@ def _run_figures(result, prefix: str) -> list[tuple[str, str, str]]:
         fig.update_xaxes(title_text="t [s]", row=k, col=1)
         fig.update_layout(title=dict(text=f"Thrust f_i of each thruster, bounds dashed — {head}", font=dict(size=14)))
         out.append(("thrust", "Thrust f_i(t) of each thruster (bounds dashed)", _fig_html(fig, f"{prefix}thrust")))
+    if getattr(result, "eta_d", None) is not None:
+        out.extend(_pose_figures(result, idx, head, prefix))
     return out
+
+
+def _pose_figures(result, idx, head: str, prefix: str) -> list[tuple[str, str, str]]:
+    """The track seen from above (or in the vertical plane) with the desired one, and the pose errors."""
+    import plotly.graph_objects as go
+
+    from ..guidance.outer_loop import pose_error
+
+    vertical = result.plane == "vertical"
+    eta, eta_d = result.eta[idx], result.eta_d[idx]
+    a, b = (1, 0) if not vertical else (0, 1)  # east right, north up; or x right, depth down
+    fig = go.Figure()
+    fig.add_trace(go.Scatter(x=eta_d[:, a], y=eta_d[:, b], name="desired (reference model)", mode="lines",
+                             line=dict(color=_color(1), dash="dash")))
+    fig.add_trace(go.Scatter(x=eta[:, a], y=eta[:, b], name="vehicle", mode="lines", line=dict(color=_color(0))))
+    fig.update_xaxes(title_text="x (north) [m]" if vertical else "y (east) [m]")
+    fig.update_yaxes(title_text="z (down) [m]" if vertical else "x (north) [m]", scaleanchor="x", scaleratio=1,
+                     autorange="reversed" if vertical else True)
+    fig.update_layout(height=600, title=dict(text=f"Track, {'vertical plane' if vertical else 'seen from above'} "
+                                                  f"— {head}", font=dict(size=14)), hovermode="closest")
+    track = _fig_html(fig, f"{prefix}track")
+    e = np.array([pose_error(x, y) for x, y in zip(eta, eta_d)])
+    n = result.dof
+    lin, ang = ([0, 1, 2], [3, 4, 5]) if n == 6 else ([0, 1], [2])
+    fig = _figure(2, ["a) position error η − η_d [m]", "b) attitude error [rad]"], 600)
+    for row, ax in ((1, lin), (2, ang)):
+        for i in ax:
+            fig.add_trace(go.Scatter(x=result.t[idx], y=e[:, i], name=f"e_{result.eta_labels[i]}", mode="lines",
+                                     line=dict(color=_color(i))), row=row, col=1)
+    fig.update_xaxes(title_text="t [s]", row=2, col=1)
+    fig.update_layout(title=dict(text=f"Pose error η − η_d — {head}", font=dict(size=14)))
+    return [("track", "Track and desired track (pose reference)", track),
+            ("pose_errors", "Pose error η − η_d", _fig_html(fig, f"{prefix}pose_errors"))]
+
+
+def _position_table(position: dict) -> str:
+    rows = [[_esc(k.replace("_", " ")), _num(v.get("rms_last_10s")), _num(v.get("max_abs"))]
+            for k, v in position.items() if isinstance(v, dict) and "rms_last_10s" in v and k != "axes"]
+    rows += [[_esc(f"e_{k}"), _num(v["rms_last_10s"]), _num(v["max_abs"])] for k, v in position["axes"].items()]
+    text = _table(["", "RMS last 10 s", "largest"], rows)
+    if "time_to_stay_within" in position:
+        text += (f"<p>Within {position['tolerance']:g} m of the setpoint for good from t = "
+                 f"{_num(position['time_to_stay_within'])} s (first reached at {_num(position['time_to_reach'])} s)</p>")
+    return text
 
 
 def _thruster_table(summary: dict) -> str:
@@ -303,6 +349,8 @@ def write_run_page(path, result, scenario=None, summary: dict | None = None) -> 
             side = f"<h3>Per-axis metrics</h3>{_summary_table(summary, result.dof)}"
             if "final_lyapunov" in summary:
                 side += f"<p>Final Lyapunov function L (30) = {summary['final_lyapunov']:.4g} J</p>"
+        if key == "track" and summary and summary.get("position"):
+            side = f"<h3>Position metrics (m, rad)</h3>{_position_table(summary['position'])}"
         if key == "thrust" and summary and summary.get("thrusters"):
             side = f"<h3>Per-thruster metrics</h3>{_thruster_table(summary)}"
         body.append(f'<h2 id="{key}">{_esc(heading)}</h2><div class="row"><div class="fig">{fig}</div>'
