@@ -134,8 +134,13 @@ def reference_arrays(reference: PoseReference, eta0, dt: float, n_steps: int, ho
     RefArrays, ndarray of shape (rows, n)
     """
     n = reference.dof
-    pose = reference.tabulate(eta0, dt, n_steps, hold)
-    eta_d = pose[:, :n] if log_every == hold else reference.tabulate(eta0, dt, n_steps, log_every)[:, :n]
+    g = math.gcd(hold, log_every)  # one integration serves both: rows every g steps (and the last)
+    table = reference.tabulate(eta0, dt, n_steps, g)
+    pose = table[:: hold // g][: n_steps // hold + 1]
+    eta_d = table[:: log_every // g]
+    if n_steps % log_every:
+        eta_d = np.vstack([eta_d, table[-1:]])
+    eta_d = eta_d[:, :n]
     arrays = _kernel.RefArrays(np.zeros(n), np.zeros((0, 4)), np.zeros(0), np.zeros((0, n)),
                                np.ascontiguousarray(pose), np.array(reference.K_p))
     return arrays, np.ascontiguousarray(eta_d)
