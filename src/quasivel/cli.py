@@ -117,24 +117,6 @@ class _Group(click.Group):
 _positive = click.FloatRange(min=0.0, min_open=True)
 
 #: The unit of each velocity component's error, by its label.
-_UNITS = {"u": "m/s", "v": "m/s", "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
-
-
-def worst_rms_text(summary: dict) -> str:
-    """"worst RMS velocity error over the last 10 s: q 0.0733 rad/s" (or "over the whole 3 s run"), from a summary."""
-    axes = summary["axes"]
-    linear = {k: a["rms_last_10s"] for k, a in axes.items() if _UNITS.get(k) == "m/s"}
-    angular = {k: a["rms_last_10s"] for k, a in axes.items() if _UNITS.get(k) == "rad/s"}
-    t_final = summary["t_final"]
-    window = "over the last 10 s" if t_final > 10.0 else f"over the whole {t_final:g} s run"
-    parts = [f"{k} {v:.3g} {_UNITS[k]}" for group in (linear, angular) if group
-             for k, v in [max(group.items(), key=lambda kv: kv[1])]]
-    text = f"worst RMS velocity error {window}: " + ", ".join(parts)
-    if "position" in summary:
-        text += f"; RMS position error {window}: {summary['position']['position_error']['rms_last_10s']:.3g} m"
-    return text
-
-
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="quasivel")
 def main():
@@ -189,6 +171,8 @@ def run(scenario, out, dt, t_final, log_every, no_plots, formats, convention):
         if bag.is_dir():
             shutil.rmtree(bag)  # as the other trajectory files, rewritten
         write_bag(result, bag, convention=convention, plane=plane_of(sc.plant), tau_max=sc.controller.tau_max)
+    from .sim.metrics import worst_rms_text
+
     click.echo(f"{sc.name}: {summary['t_final']:g} s simulated; {worst_rms_text(summary)}; "
                f"final L = {summary['final_lyapunov']:.3g} J; wrote {out}/")
 
@@ -319,8 +303,10 @@ def scenarios():
     """List the built-in scenarios."""
     from .sim.scenarios import builtin_scenarios, load_scenario
 
-    for name in builtin_scenarios():
-        click.echo(f"{name:10s} {load_scenario(name).description}")
+    names = builtin_scenarios()
+    width = max(len(n) for n in names)
+    for name in names:
+        click.echo(f"{name:{width}s}  {load_scenario(name).description}")
 
 
 # Commands defined in their own modules, registered lazily: the module is imported only when its

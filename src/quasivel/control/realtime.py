@@ -118,8 +118,8 @@ class RealTimeLaw:
         """
         from ..guidance.references import refuse_pose
 
-        refuse_pose(scenario.reference, "RealTimeLaw (and the ROS 2 controller and quasivel replay, which run it)",
-                    scenario.source)
+        refuse_pose(scenario.reference, "RealTimeLaw.from_scenario (the velocity law alone; "
+                    "quasivel.ros2.law_loop.LawLoop runs the outer loop before it)", scenario.source)
         ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
         return cls(ctrl, period=scenario.control_period)
 

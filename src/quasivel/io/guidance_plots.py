@@ -2,7 +2,7 @@
 
 * ``path.png``: the vehicle's track and the desired one (the reference model's ``eta_d``) in the
   horizontal plane (north up, east right), the waypoints' polyline where there is one, and for
-  6 DOF a second panel with depth against the distance travelled;
+  6 DOF a second panel in the x-z plane (north against depth);
 * ``position_errors.png``: ``e = eta - eta_d`` per component (m, rad; angles wrapped).
 """
 
@@ -60,17 +60,20 @@ def plot_path(result, reference, description: str | None = None) -> Figure:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     ax.set_title("track in the vertical plane" if vertical else "track seen from above")
-    if six:
+    if six:  # the x-z plane: north against depth (down), the vertical profile of the track
         ax = axes[1]
-        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(result.eta[:, :2], axis=0), axis=1))])
-        ax.plot(result.t, result.eta_d[:, 2], color="C1", lw=1.2, ls="--", label="desired")
-        ax.plot(result.t, result.eta[:, 2], color="C0", lw=1.4, label="vehicle")
+        if reference.path is not None:
+            ax.plot(reference.path[:, 0], reference.path[:, 2], color="0.7", lw=1.0, ls=":", marker="o", ms=3,
+                    label="waypoints")
+        ax.plot(result.eta_d[:, 0], result.eta_d[:, 2], color="C1", lw=1.2, ls="--", label="desired")
+        ax.plot(result.eta[:, 0], result.eta[:, 2], color="C0", lw=1.4, label="vehicle")
+        ax.plot(result.eta[:1, 0], result.eta[:1, 2], "ks", ms=4, label="start")
         ax.invert_yaxis()
-        ax.set_xlabel("t (s)")
+        ax.set_xlabel("x (north, m)")
         ax.set_ylabel("z (depth, m)")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-        ax.set_title(f"depth ({s[-1]:.3g} m travelled in the horizontal plane)")
+        ax.set_title("track in the x-z plane (depth)")
     title = "Pose reference: the track"
     fig.suptitle(f"{title} — {description}" if description else title, fontsize=10)
     return fig

@@ -125,6 +125,7 @@ def replay(bag, scenario, out, odometry, cmd_vel, convention, controller, no_plo
     result, summary = run_replay(bag, sc, out, odometry=odometry, cmd_vel=None if cmd_vel.lower() == "none" else cmd_vel,
                                  convention=convention, controller=controller, plots=not no_plots,
                                  echo=lambda m: click.echo(m, err=True))
-    worst = max(a["rms_last_10s"] for a in summary["axes"].values())
-    click.echo(f"{bag}: {result.t.size} samples over {result.t[-1]:g} s replayed against {sc.name}; worst RMS "
-               f"velocity error over the last 10 s {worst:.3g}; wrote {out}/")
+    from ..sim.metrics import worst_rms_text
+
+    click.echo(f"{bag}: {result.t.size} samples over {result.t[-1]:g} s replayed against {sc.name}; "
+               f"{worst_rms_text({**summary, 't_final': float(result.t[-1])})}; wrote {out}/")

@@ -26,7 +26,7 @@ import numpy as np
 
 from . import _kernel_metrics
 
-__all__ = ["iae", "ise", "itae", "rms_after", "max_abs_after", "saturation_fraction", "summary", "settling_time",
+__all__ = ["worst_rms_text", "iae", "ise", "itae", "rms_after", "max_abs_after", "saturation_fraction", "summary", "settling_time",
            "settling_time_of", "overshoot", "overshoot_of", "control_energy", "comparison_row", "AFTER_TIMES",
            "SETTLING_BAND", "ZERO_ERROR", "tau_variation", "sliding_xi", "max_abs_s_xi_after", "max_abs_z",
            "LAST_WINDOW"]
@@ -367,3 +367,31 @@ def comparison_row(result, controller=None) -> dict:
             row[f"{k}_total"] = float(np.sum(v))
     row["settling_time_max"] = float(np.max(per_axis["settling_time"]))
     return row
+
+
+#: The unit of each velocity axis, by its label.
+_UNITS = {"u": "m/s", "v": "m/s", "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
+
+
+def worst_rms_text(summary: dict) -> str:
+    """The one-line verdict of a run: "worst RMS velocity error over the last 10 s: u 0.011 m/s, q 0.0733 rad/s".
+
+    The worst linear and the worst angular axis with their units; "over the whole 3 s run" for a run
+    of 10 s or less; with a pose reference also the RMS position error over the same window.
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`summary` of the run (with ``t_final``; ``position`` with a pose reference).
+    """
+    axes = summary["axes"]
+    linear = {k: a["rms_last_10s"] for k, a in axes.items() if _UNITS.get(k) == "m/s"}
+    angular = {k: a["rms_last_10s"] for k, a in axes.items() if _UNITS.get(k) == "rad/s"}
+    t_final = summary["t_final"]
+    window = "over the last 10 s" if t_final > 10.0 else f"over the whole {t_final:g} s run"
+    parts = [f"{k} {v:.3g} {_UNITS[k]}" for group in (linear, angular) if group
+             for k, v in [max(group.items(), key=lambda kv: kv[1])]]
+    text = f"worst RMS velocity error {window}: " + ", ".join(parts)
+    if "position" in summary:
+        text += f"; RMS position error {window}: {summary['position']['position_error']['rms_last_10s']:.3g} m"
+    return text
