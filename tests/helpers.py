@@ -39,3 +39,20 @@ def diverging_scenario(tmp_path: Path) -> Path:
     d["dt"] = 0.5
     d["t_final"] = 20.0
     return write(tmp_path / "diverging.toml", d)
+
+
+def loduha_ravani(M):
+    """N_k = M_kk - sum_j L_kj^2 N_j, L_ik = (M_ik - sum_j L_ij L_kj N_j) / N_k (M = L N L^T); Upsilon = L^-T.
+
+    The decomposition (3) written out independently of the package, for the tests that recompute a vehicle.
+    """
+    import numpy as np
+
+    n = len(M)
+    L = np.eye(n)
+    N = np.zeros(n)
+    for k in range(n):
+        N[k] = M[k, k] - np.sum(L[k, :k] ** 2 * N[:k])
+        for i in range(k + 1, n):
+            L[i, k] = (M[i, k] - np.sum(L[i, :k] * L[k, :k] * N[:k])) / N[k]
+    return np.linalg.inv(L.T), N

@@ -185,7 +185,9 @@ def test_the_cascade_in_the_kernel_equals_the_numpy_oracle(name):
     for a in ("eta", "nu", "nu_d", "tau", "eta_d"):
         A, B = getattr(r, a), getattr(q, a)
         assert A.shape == B.shape
-        assert np.max(np.abs(A - B)) <= 1e-11 * (1 + np.max(np.abs(B))), a
+        diff = np.max(np.abs(A - B)) / (1 + np.max(np.abs(B)))
+        print(f"{name} {a}: kernel against the NumPy oracle {diff:.2g} of 1 + the largest value")
+        assert diff <= 1e-11, a
 
 
 @pytest.mark.parametrize("scenario, points", [("hovercraft", [[0, 0], [4, 0], [4, 3]]),

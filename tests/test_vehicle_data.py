@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import loduha_ravani
 
 DATA = Path(__file__).resolve().parents[1] / "src" / "quasivel" / "data" / "vehicles"
 NAMES = ("airship_as500", "underwater_250", "cybership2")
@@ -332,18 +333,6 @@ def expected_M(d):
     if n == 3:
         M = M[np.ix_([0, 1, 5], [0, 1, 5])]
     return M + diag_or_matrix(d["added_mass"], n)
-
-
-def loduha_ravani(M):
-    """N_k = M_kk - sum_j L_kj^2 N_j, L_ik = (M_ik - sum_j L_ij L_kj N_j) / N_k (M = L N L^T)."""
-    n = len(M)
-    L = np.eye(n)
-    N = np.zeros(n)
-    for k in range(n):
-        N[k] = M[k, k] - np.sum(L[k, :k] ** 2 * N[:k])
-        for i in range(k + 1, n):
-            L[i, k] = (M[i, k] - np.sum(L[i, :k] * L[k, :k] * N[:k])) / N[k]
-    return np.linalg.inv(L.T), N
 
 
 # M diagonal and N as quoted in docs/vehicles.md

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.optimize import linprog
+from helpers import loduha_ravani
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "src" / "quasivel" / "data" / "vehicles"
@@ -112,18 +113,6 @@ def mass_matrix():
     return M + added_mass_sym()
 
 
-def loduha_ravani(M):
-    """N_k = M_kk - sum_j L_kj^2 N_j, L_ik = (M_ik - sum_j L_ij L_kj N_j) / N_k (M = L N L^T); Upsilon = L^-T."""
-    n = len(M)
-    L = np.eye(n)
-    N = np.zeros(n)
-    for k in range(n):
-        N[k] = M[k, k] - np.sum(L[k, :k] ** 2 * N[:k])
-        for i in range(k + 1, n):
-            L[i, k] = (M[i, k] - np.sum(L[i, :k] * L[k, :k] * N[:k])) / N[k]
-    return np.linalg.inv(L.T), N
-
-
 def thrust_axis_ros(rpy_deg):
     """The joint frame's x axis (the thrust direction, joint axis 1 0 0) after the URDF rotation Rz Ry Rx."""
     r, p, y = (a * D2R for a in rpy_deg)
@@ -168,19 +157,9 @@ def pure_axis_limits(T, f_min, f_max):
 
 
 # =============================================================== the file against the sources
-def test_every_number_has_a_source_comment():
-    """Each assignment carries '# unit; source' (or a comment line above it), as the other files."""
-    lines = (DATA / "rexrov.toml").read_text().splitlines()
-    for i, line in enumerate(lines):
-        s = line.strip()
-        if not s or s.startswith("#") or s.startswith("[") or "=" not in s:
-            continue
-        key = s.split("=")[0].strip()
-        if key in ("name", "description"):
-            continue
-        has_trailing = "#" in s and ";" in s.split("#", 1)[1]
-        above = lines[i - 1].strip() if i else ""
-        assert has_trailing or above.startswith("#"), f"rexrov.toml line {i + 1} lacks a source: {line}"
+def test_the_file_names_its_sources():
+    """Every source file and the UUV Simulator commit are named (the per-line '# unit; source' check is
+    tests/test_vehicle_sources.py's, as for the other vehicles)."""
     text = (DATA / "rexrov.toml").read_text()
     for s in ("rexrov_base.xacro", "rexrov.gazebo.xacro", "rexrov_actuators.xacro", "thruster_manager.yaml",
               "uuvsimulator/uuv_simulator", "bfb40cb153684a0703173117b6bbf4258e8e71c5"):

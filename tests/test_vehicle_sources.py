@@ -70,7 +70,7 @@ def pure_axis_limits(T, f_min, f_max):
     return out
 
 
-@pytest.mark.parametrize("name", ["bluerov2_heavy", "hovercraft", "cybership2_published"])
+@pytest.mark.parametrize("name", ["bluerov2_heavy", "hovercraft", "cybership2_published", "rexrov"])
 def test_every_number_has_a_source_comment(name):
     """Each assignment carries '# unit; source' (or a comment line above it), as the older files."""
     lines = (DATA / f"{name}.toml").read_text().splitlines()

@@ -41,18 +41,21 @@ def _wrap(a):
 
 
 @_inline
+def _quat_of_euler(phi, theta, psi):
+    """The unit quaternion of zyx Euler angles (:func:`quasivel.model.attitude.quat_from_euler`)."""
+    hp, ht, hs = 0.5 * phi, 0.5 * theta, 0.5 * psi
+    cp, sp, ct, st, cy, sy = math.cos(hp), math.sin(hp), math.cos(ht), math.sin(ht), math.cos(hs), math.sin(hs)
+    return (cp * ct * cy + sp * st * sy, sp * ct * cy - cp * st * sy, cp * st * cy + sp * ct * sy,
+            cp * ct * sy - sp * st * cy)
+
+
+@_inline
 def _angular_quaternion(y, pose, k, K_p, T, row):
     """The angular rows (G1q)-(G2q) of :func:`quasivel.guidance.outer_loop.outer_loop_quaternion`: the
     body's quaternion from ``y``'s angles (a rotation, regular at any pitch), the desired one from ``pose``."""
-    hp, ht, hs = 0.5 * y[3], 0.5 * y[4], 0.5 * y[5]
-    cp, sp, ct, st, cy, sy = math.cos(hp), math.sin(hp), math.cos(ht), math.sin(ht), math.cos(hs), math.sin(hs)
-    q0, q1, q2, q3 = cp * ct * cy + sp * st * sy, sp * ct * cy - cp * st * sy, cp * st * cy + sp * ct * sy, \
-        cp * ct * sy - sp * st * cy
+    q0, q1, q2, q3 = _quat_of_euler(y[3], y[4], y[5])
     pd, td = pose[k, 3], pose[k, 4]
-    hp, ht, hs = 0.5 * pd, 0.5 * td, 0.5 * pose[k, 5]
-    cp, sp, ct, st, cy, sy = math.cos(hp), math.sin(hp), math.cos(ht), math.sin(ht), math.cos(hs), math.sin(hs)
-    d0, d1, d2, d3 = cp * ct * cy + sp * st * sy, sp * ct * cy - cp * st * sy, cp * st * cy + sp * ct * sy, \
-        cp * ct * sy - sp * st * cy
+    d0, d1, d2, d3 = _quat_of_euler(pd, td, pose[k, 5])
     # q_e = q_d^* (x) q
     e0 = d0 * q0 + d1 * q1 + d2 * q2 + d3 * q3
     e1 = d0 * q1 - d1 * q0 - d2 * q3 + d3 * q2

@@ -81,7 +81,7 @@ def position_metrics(t, eta, eta_d, reference) -> dict:
     eta, eta_d = np.asarray(eta, dtype=float), np.asarray(eta_d, dtype=float)
     n = eta.shape[1]
     last = t >= t[-1] - LAST_WINDOW
-    e = np.array([pose_error(a, b) for a, b in zip(eta, eta_d)])
+    e = pose_error(eta, eta_d)
     out: dict = {"axes": {name: _stats(e[:, i], last) for i, name in enumerate(reference.names)}}
     pc = _position_columns(n, reference.plane)
     out["position_error"] = _stats(np.linalg.norm(e[:, pc], axis=1), last)

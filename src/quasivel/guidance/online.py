@@ -46,6 +46,7 @@ class GuidanceLoop:
         self.dt, self.hold = float(dt), int(hold)
         self.t0 = 0.0  # the time the target's clock starts at
         self.state: np.ndarray | None = None
+        self.desired_pose: np.ndarray | None = None  # eta_d of the last step
         self._unwrap: np.ndarray | None = None
 
     @property

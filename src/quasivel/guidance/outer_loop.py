@@ -81,12 +81,12 @@ def pose_error(eta, eta_d) -> np.ndarray:
 
     Parameters
     ----------
-    eta, eta_d : array_like, shape (n,)
-        Pose and desired pose (m, rad).
+    eta, eta_d : array_like, shape (n,) or (K, n)
+        Pose and desired pose (m, rad): one, or one per row.
     """
     e = np.asarray(eta, dtype=float) - np.asarray(eta_d, dtype=float)
-    idx = list(angle_indices(e.size))
-    e[idx] = wrap_angle(e[idx])
+    idx = list(angle_indices(e.shape[-1]))
+    e[..., idx] = wrap_angle(e[..., idx])
     return e
 
 

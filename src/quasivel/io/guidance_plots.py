@@ -90,7 +90,7 @@ def plot_pose_errors(result, description: str | None = None) -> Figure:
         Shown in the title.
     """
     n = result.dof
-    e = np.array([pose_error(a, b) for a, b in zip(result.eta, result.eta_d)])
+    e = pose_error(result.eta, result.eta_d)
     fig = Figure(figsize=(10.0 if n == 6 else 6.5, 6.5), layout="constrained")
     FigureCanvasAgg(fig)
     lin = [0, 1, 2] if n == 6 else [0, 1]

@@ -248,7 +248,7 @@ def _pose_figures(result, idx, head: str, prefix: str) -> list[tuple[str, str, s
     fig.update_layout(height=600, title=dict(text=f"Track, {'vertical plane' if vertical else 'seen from above'} "
                                                   f"— {head}", font=dict(size=14)), hovermode="closest")
     track = _fig_html(fig, f"{prefix}track")
-    e = np.array([pose_error(x, y) for x, y in zip(eta, eta_d)])
+    e = pose_error(eta, eta_d)
     n = result.dof
     lin, ang = ([0, 1, 2], [3, 4, 5]) if n == 6 else ([0, 1], [2])
     fig = _figure(2, ["a) position error η − η_d [m]", "b) attitude error [rad]"], 600)

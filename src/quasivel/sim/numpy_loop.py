@@ -337,7 +337,8 @@ def simulate_numpy(
     history = [(e.copy(), nu.copy())]  # [eta, nu] at every step start, for the delayed measurement
     if guided:  # the reference model by its NumPy form, one row per tick; the outer loop's output held
         start = att.measured(e, noise[0, :n])  # the first measurement, as the kernel
-        pose = reference.tabulate(start, dt, n_steps, hold, compiled=False)
+        table = reference.tabulate(start, dt, n_steps, 1, compiled=False)  # every step: the log's eta_d too
+        pose = table[::hold]
         held = [np.zeros(n), np.zeros(n)]
 
     def nu_c_at(t, e_, nu_):
@@ -453,7 +454,7 @@ def simulate_numpy(
                   "discrete": discrete},
         thrust=arr["f"] if allocation else None, thrust_cmd=arr["f_cmd"] if allocation else None,
         quaternion=arr["q"] if att.quaternion else None,
-        eta_d=reference.tabulate(start, dt, n_steps, 1, compiled=False)[: len(arr["t"]), :n] if guided else None,
+        eta_d=table[: len(arr["t"]), :n] if guided else None,
     )
     if stop is None:
         return result

@@ -26,7 +26,7 @@ from ..model.kinematics import PITCH_SINGULARITY_MARGIN, J
 # the run's limits and its log, re-exported: `from quasivel.sim.simulate import ...` is their public path too
 from .limits import (DIVERGENCE_FACTOR, MAX_LOG_BYTES, MAX_LOG_BYTES_ENV, MAX_STEPS, DivergenceBounds,
                      _check_log_size, _pitch_singular, _stop_message, log_byte_limit, log_bytes, quantity_name)
-from ..guidance.references import PoseReference
+from ..guidance.references import PoseReference, refuse_pose
 from .references import VelocityReference
 from .result import Result, _plant_decomposition_metadata
 from ..model.vehicle import Vehicle
@@ -398,6 +398,7 @@ def simulate_ivp(
         :data:`~quasivel.model.kinematics.PITCH_SINGULARITY_MARGIN` (``partial`` holds the samples
         before it). The divergence bounds of :func:`simulate_closed_loop` are not applied.
     """
+    refuse_pose(reference, "simulate_ivp (the verification path)")
     _check_compatible(plant, controller, reference)
     if getattr(controller, "name", "") == "pid":
         raise ConfigError("simulate_ivp does not model a PID's memory and anti-windup; use simulate")
