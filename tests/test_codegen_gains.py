@@ -72,3 +72,25 @@ def test_set_gain_refuses_and_init_restores(tmp_path):
     assert law.lib.qv_law_set_gain(law.state, 2, 0, 0.2) == 0 and law.raw() != before
     law.lib.qv_law_init(law.state)
     assert law.raw() == before
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_set_gain_applies_the_loaders_rule_of_each_gain(tmp_path, kind):
+    """qv_law_set_gain refuses exactly what the gain's rule (quasivel.codegen.checks.GAIN_RULES) refuses:
+    the next double outside each bound, NaN and the infinities; it accepts the bounds' values inside."""
+    law = _tunable(tmp_path / kind, _scenario(6), kind)
+    before = law.raw()
+    rules = c_law(_scenario(6), kind, tunable=True).gain_rules
+    assert [r.name for r in rules] == [name for name, _, _ in law.gains]
+    for block, rule in enumerate(rules):
+        low_out = rule.lower if rule.strict else float(np.nextafter(rule.lower, -np.inf))
+        low_in = float(np.nextafter(rule.lower, np.inf)) if rule.strict else rule.lower
+        for value in (low_out, float(np.nextafter(rule.upper, np.inf)), np.nan, np.inf, -np.inf):
+            assert not rule.accepts(value)
+            assert law.lib.qv_law_set_gain(law.state, block, 1, value) == -1, (rule.name, value)
+            assert law.raw() == before
+        for value in (low_in, rule.upper):
+            assert rule.accepts(value)
+            assert law.lib.qv_law_set_gain(law.state, block, 1, value) == 0, (rule.name, value)
+        law.lib.qv_law_init(law.state)
+        assert law.raw() == before

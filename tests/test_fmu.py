@@ -393,10 +393,11 @@ def test_bad_gain_parameter_is_refused_and_logged(fmus, tmp_path):
     c = Slave(fmus[("cs2", "controller")], tmp_path, "g")
     c.s.setupExperiment(startTime=0.0)
     c.s.enterInitializationMode()
-    c.set("k_I", [5.0, -1.0, 5.0])
-    with pytest.raises(FMICallException):
-        c.s.exitInitializationMode()
-    assert any("k_I_2 = -1 is refused" in m for m in c.log), c.log
+    with pytest.raises(FMICallException):  # fmi2SetReal applies the loader's rule (tests/test_fmu_checks.py)
+        c.set("k_I", [5.0, -1.0, 5.0])
+    assert c.log == ["k_I_2 = -1: must be finite and > 0 (Theorem 1 needs k_I > 0); k_I_2 stays 5"], c.log
+    assert list(c.get("k_I", 3)) == [5.0, 5.0, 5.0]  # nothing of the refused call was written
+    c.s.exitInitializationMode()
     c.s.freeInstance()
     ok = Slave(fmus[("cs2", "controller")], tmp_path, "ok").start(Lambda=[1.0, 2.0, 3.0])
     with pytest.raises(FMICallException):  # fixed once initialized

@@ -26,7 +26,14 @@ Semantics (docs/fmu.md):
 The controller and the closed loop compile the law with ``tunable=True``
 (:mod:`quasivel.codegen.c_gains`): its gains are parameters (``QV_NGAINS`` of them from
 ``QV_VR_GAIN``); those set away from their start values before ``fmi2ExitInitializationMode``
-are applied with ``qv_law_set_gain`` (and refused, fmi2Error, when it refuses them).
+are applied with ``qv_law_set_gain``.
+
+Checks, the scenario loader's (:mod:`quasivel.codegen.checks`, written into the header as
+``QV_RULE_*`` and ``QV_DISS_*``): ``fmi2SetReal`` refuses a parameter value its rule refuses
+(fmi2Error, one logged line naming the variable, the value and the rule; nothing written, the
+instance stays usable); ``fmi2ExitInitializationMode`` checks Theorem 1's dissipation on the
+whole ``k_D`` vector and the initial pitch; ``fmi2SetupExperiment`` and ``fmi2DoStep`` refuse
+non-finite times and steps.
 """
 
 from __future__ import annotations
@@ -44,7 +51,12 @@ def fmi2_wrapper() -> str:
     return Path(__file__).with_name("qv_fmu.c").read_text()
 
 
-def fmi2_config(part: str, n: int, guid: str, variables, defines: dict[str, str]) -> str:
+def _c_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def fmi2_config(part: str, n: int, guid: str, variables, defines: dict[str, str], rules=None,
+                dissipation=None) -> str:
     """The header ``qv_fmu_config.h`` that configures ``qv_fmu.c`` for one part of one scenario.
 
     Parameters
@@ -58,9 +70,15 @@ def fmi2_config(part: str, n: int, guid: str, variables, defines: dict[str, str]
         In value-reference order 0, 1, ...: ``name``, ``causality``, ``start``.
     defines : dict
         Extra ``#define NAME VALUE`` lines (the value references of the blocks, the unit step).
+    rules : sequence of Rule or None, optional
+        One per variable (:mod:`quasivel.codegen.checks`): what ``fmi2SetReal`` accepts for it;
+        None (and by default for all): no rule.
+    dissipation : DissipationRule, optional
+        Checked on the ``k_D_*`` parameters (``QV_VR_K_D``) at ``fmi2ExitInitializationMode``.
     """
     from .c_law import c_double
 
+    rules = list(rules) if rules is not None else [None] * len(variables)
     kinds = {"output": "QV_OUTPUT", "input": "QV_INPUT", "parameter": "QV_PARAMETER"}
     starts = ", ".join(c_double(v.start if v.start is not None else 0.0) for v in variables)
     causality = ", ".join(kinds[v.causality] for v in variables)
@@ -72,5 +90,31 @@ def fmi2_config(part: str, n: int, guid: str, variables, defines: dict[str, str]
              *(f"#define {k} {v}" for k, v in defines.items()), "",
              "/* the variables by value reference: start values (0 for outputs), causality, names */",
              f"#define QV_START_VALUES {starts}", f"#define QV_CAUSALITIES {causality}", f"#define QV_NAMES {names}",
-             "", "#endif /* QV_FMU_CONFIG_H */", ""]
+             "",
+             "/* the rules fmi2SetReal applies, by value reference (quasivel.codegen.checks, the scenario loader's):",
+             " * where QV_RULED is 1, a value is accepted when finite, > (QV_RULE_STRICT 1) or >= QV_RULE_LOWER and",
+             " * <= QV_RULE_UPPER; else refused with the reason QV_RULE_BELOW or QV_RULE_ABOVE */",
+             f"#define QV_RULED {', '.join('0' if r is None else '1' for r in rules)}",
+             f"#define QV_RULE_LOWER {', '.join('0.0' if r is None else c_double(r.lower) for r in rules)}",
+             f"#define QV_RULE_STRICT {', '.join('0' if r is None or not r.strict else '1' for r in rules)}",
+             f"#define QV_RULE_UPPER {', '.join('0.0' if r is None else c_double(r.upper) for r in rules)}",
+             f"#define QV_RULE_BELOW {', '.join(_c_string('' if r is None else r.below) for r in rules)}",
+             f"#define QV_RULE_ABOVE {', '.join(_c_string('' if r is None else r.above) for r in rules)}",
+             ""]
+    if dissipation is None:
+        lines += ["#define QV_DISSIPATION 0  /* no condition on several parameters */"]
+    else:
+        S = dissipation.S
+        lines += ["/* Theorem 1's dissipation on the reference's range, checked on k_D_* at fmi2ExitInitializationMode",
+                  " * (quasivel.codegen.checks.DissipationRule): accepted when QV_DISS_MARGIN0 + min(k_D) > 0, else",
+                  " * with QV_DISS_S (the loader's grid is one point) when QV_DISS_S + diag(k_D) is positive definite,",
+                  " * else when QV_DISS_MARGIN + min(k_D - the start values) > 0 */",
+                  "#define QV_DISSIPATION 1",
+                  f"#define QV_DISS_MARGIN0 {c_double(dissipation.margin0)}  /* without k_D */",
+                  f"#define QV_DISS_MARGIN {c_double(dissipation.margin)}  /* with the scenario's k_D */",
+                  f"#define QV_DISS_ONE_POINT {0 if S is None else 1}",
+                  f"#define QV_DISS_S {', '.join(c_double(x) for x in (S if S is not None else [0.0]))}"
+                  "  /* sym(Upsilon^T D(nu) Upsilon) at the point, row-major */",
+                  f"#define QV_DISS_WHY {_c_string(dissipation.why)}"]
+    lines += ["", "#endif /* QV_FMU_CONFIG_H */", ""]
     return "\n".join(lines)

@@ -14,16 +14,18 @@ the packed arrays the step reads, derived from them as the package derives them
 
 ``qv_law_init`` sets the scenario's values; ``qv_law_set_gain(s, block, axis, value)``
 changes one (``block`` in the order of the list, ``axis`` 0..QV_N-1) and re-derives what
-depends on it; it returns -1 and changes nothing for an index out of range, a non-finite or
-negative value, or ``phi <= 0``. The stability conditions quasivel checks when it loads a
-scenario (docs/scenarios.md) are not checked here.
+depends on it; it returns -1 and changes nothing for an index out of range or a value the
+gain's rule refuses: the rule the controller applies when a scenario loads
+(:data:`quasivel.codegen.checks.GAIN_RULES`: finite, > 0, or >= 0 for a PID's ``K_D``, at most
+1e12). The condition on several gains at once (the dissipation of Theorem 1, on ``k_D``) is
+the FMU's, at ``fmi2ExitInitializationMode`` (:func:`quasivel.codegen.checks.dissipation_bounds`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["gain_blocks", "tunable_parts"]
+__all__ = ["gain_blocks", "kind_name", "tunable_parts"]
 
 #: Per law kind (quasivel.sim._kernel's constants, by name): (gain, its description with units, target).
 _TABLE = {
@@ -41,7 +43,14 @@ _TABLE = {
 }
 
 
-def _kind_name(kind: int) -> str:
+def kind_name(kind: int) -> str:
+    """The name of a packed law's kind (``"LAW28"``, ``"PID"``, ``"COMPUTED_TORQUE"``, ``"SMC"``).
+
+    Parameters
+    ----------
+    kind : int
+        ``quasivel.sim.layout.LAW28``, ``PID``, ...
+    """
     from ..sim import layout
 
     return next(name for name in _TABLE if getattr(layout, name) == kind)
@@ -58,7 +67,7 @@ def gain_blocks(controller, kind: int) -> tuple:
         The packed law's kind (``quasivel.sim._kernel.LAW28``, ``PID``, ...).
     """
     return tuple((name, np.array(getattr(controller, name), dtype=float).ravel(), what)
-                 for name, what, _ in _TABLE[_kind_name(kind)])
+                 for name, what, _ in _TABLE[kind_name(kind)])
 
 
 def tunable_parts(controller, kind: int) -> dict:
@@ -66,7 +75,8 @@ def tunable_parts(controller, kind: int) -> dict:
 
     Keys: ``header`` (defines and the prototype), ``member`` (struct fields), ``init`` (for
     ``qv_law_init``), ``data`` (the scenario's gain values), ``function`` (``qv_law_set_gain``),
-    ``doubles`` (the extra doubles of the state).
+    ``doubles`` (the extra doubles of the state), ``blocks`` (:func:`gain_blocks`), ``rules``
+    (the :class:`~quasivel.codegen.checks.Rule` of each block).
 
     Parameters
     ----------
@@ -75,9 +85,10 @@ def tunable_parts(controller, kind: int) -> dict:
         As in :func:`gain_blocks`.
     """
     from .c_law import c_array
+    from .checks import gain_rule
 
     blocks = gain_blocks(controller, kind)
-    targets = [t for _, _, t in _TABLE[_kind_name(kind)]]
+    targets = [t for _, _, t in _TABLE[kind_name(kind)]]
     names = ", ".join(f'"{b[0]}"' for b in blocks)
     header = (f"#define QV_GAIN_BLOCKS {len(blocks)}  /* tunable gains, QV_N values each: {names} */\n"
               f"#define QV_GAINS (QV_GAIN_BLOCKS * QV_N)\n"
@@ -104,12 +115,23 @@ def tunable_parts(controller, kind: int) -> dict:
         else:
             body = f"        s->{target}[axis] = value;\n"
         cases.append(f"    case {b}:\n{body}        break;\n")
-    positive = " || (block == 2 && value <= 0.0)" if _kind_name(kind) == "SMC" else ""
+    rules = [gain_rule(kind_name(kind), name) for name, _, _ in blocks]
+    refused = "".join(f"    case {b}:  /* {r.name}: {r.below} */\n        return {r.c_refused('value')};\n"
+                      for b, r in enumerate(rules))
     function = f"""\
+/* whether the gain rule of block (quasivel.codegen.checks.GAIN_RULES, the scenario loader's) refuses value */
+static int qv_gain_refused(int block, double value)
+{{
+    switch (block) {{
+{refused}    default:
+        return 1;
+    }}
+}}
+
 int qv_law_set_gain(qv_law *s, int block, int axis, double value)
 {{
     int i, j, k;
-    if (block < 0 || block >= QV_GAIN_BLOCKS || axis < 0 || axis >= QV_N || !isfinite(value) || value < 0.0{positive})
+    if (block < 0 || block >= QV_GAIN_BLOCKS || axis < 0 || axis >= QV_N || qv_gain_refused(block, value))
         return -1;
     s->gain[block * QV_N + axis] = value;
     switch (block) {{
@@ -123,4 +145,4 @@ int qv_law_set_gain(qv_law *s, int block, int axis, double value)
 }}
 """
     return {"header": header, "member": member, "init": init, "data": data, "function": function,
-            "doubles": " + QV_GAINS + QV_N * QV_N + 4 * QV_N", "blocks": blocks}
+            "doubles": " + QV_GAINS + QV_N * QV_N + 4 * QV_N", "blocks": blocks, "rules": tuple(rules)}

@@ -24,8 +24,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
+
+if TYPE_CHECKING:
+    from .checks import DissipationRule, Rule
 
 __all__ = ["CLaw", "c_law", "control_period", "write_c_law", "c_double", "c_array", "RESULT_CODES"]
 
@@ -96,6 +100,12 @@ class CLaw:
     gains : tuple
         With ``tunable``: the tunable gains ``((name, values, description), ...)`` in the order
         of ``qv_law_set_gain``'s blocks (:mod:`quasivel.codegen.c_gains`); else empty.
+    gain_rules : tuple of Rule
+        With ``tunable``: the rule ``qv_law_set_gain`` applies to each block of ``gains``
+        (:data:`quasivel.codegen.checks.GAIN_RULES`); else empty.
+    dissipation : DissipationRule or None
+        For gvc and slotine_li, Theorem 1's dissipation on the reference's range
+        (:func:`quasivel.codegen.checks.dissipation_bounds`); else None.
     """
 
     header: str
@@ -108,6 +118,8 @@ class CLaw:
     k: int = 0
     allocation: str | None = None
     gains: tuple = ()
+    gain_rules: tuple[Rule, ...] = ()
+    dissipation: DissipationRule | None = None
 
 
 def c_array(name: str, values, comment: str, per_line: int = 6) -> str:
@@ -153,13 +165,16 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     Raises
     ------
     ConfigError
-        No gains for ``controller``, or a constant that cannot be written.
+        No gains for ``controller``, a gain or limit the scenario loader would refuse (the rules of
+        :mod:`quasivel.codegen.checks`, Theorem 1's dissipation on the reference's range), or a
+        constant that cannot be written.
     """
     import numpy as np
 
     from ..sim import layout
     from .c_alloc import c_alloc
-    from .c_gains import tunable_parts
+    from .c_gains import kind_name, tunable_parts
+    from .checks import check_controller, dissipation_bounds
     from ..guidance.references import refuse_pose
 
     refuse_pose(scenario.reference, "quasivel codegen", scenario.source)
@@ -178,6 +193,8 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     if c.size != layout.law_size(n):
         raise ConfigError(f"controller {ctrl.name}: packed law has {c.size} entries, expected {layout.law_size(n)}")
     kind = int(c[KIND])
+    check_controller(ctrl, kind_name(kind), scenario.source)  # the loader's rules, from one table
+    dissipation = dissipation_bounds(scenario, ctrl)  # and its Theorem 1 check on the reference's range
     kinds = {layout.LAW28: "QV_LAW28", layout.PID: "QV_PID", layout.COMPUTED_TORQUE: "QV_COMPUTED_TORQUE",
              layout.SMC: "QV_SMC"}
     tau_max = c[TMAX:TMAX + n]
@@ -232,7 +249,8 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
         source = head + sep + step
     return CLaw(header=header, source=source, n=n, period=h, controller=ctrl.name, saturated=saturated,
                 robust=robust, k=k, allocation=None if alloc is None else alloc.method,
-                gains=tun["blocks"] if tun else ())
+                gains=tun["blocks"] if tun else (), gain_rules=tun["rules"] if tun else (),
+                dissipation=dissipation)
 
 
 def write_c_law(scenario, out, controller: str | None = None) -> tuple[Path, Path]:

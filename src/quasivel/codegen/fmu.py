@@ -20,14 +20,16 @@ references are written (SI units, Euler angles; 3 DOF: surge, sway, yaw):
 The gains are parameters ``<gain>_<axis>`` (``k_D_1``, ``k_I_1``, ``Lambda_1``, ... for gvc and
 slotine_li; the other laws' names in :mod:`quasivel.codegen.c_gains`), ``variability="fixed"``,
 their start values the scenario's: set before ``fmi2ExitInitializationMode``, they are applied
-to the law as quasivel applies them (K_D re-derived from k_D). The vehicle's constants, the
-model's and the reference are compiled in (regenerate to change them).
+to the law as quasivel applies them (K_D re-derived from k_D). Every parameter is checked with
+the scenario loader's rule (:func:`parameter_rules`, :mod:`quasivel.codegen.checks`): a value it
+refuses is refused by ``fmi2SetReal`` (fmi2Error and one logged line), Theorem 1's dissipation
+on ``k_D`` at ``fmi2ExitInitializationMode``. The vehicle's constants, the model's and the
+reference are compiled in (regenerate to change them).
 """
 
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import shutil
 import subprocess
@@ -43,7 +45,7 @@ from ..guidance.references import refuse_pose
 from ..errors import ConfigError, QuasivelError
 from .c_fmi2 import PARTS, fmi2_config, fmi2_wrapper
 
-__all__ = ["Fmu", "FmuVariable", "PARTS", "build_fmu", "fmu_variables", "model_identifier"]
+__all__ = ["Fmu", "FmuVariable", "PARTS", "build_fmu", "fmu_variables", "model_identifier", "parameter_rules"]
 
 _AXES = {
     6: {"eta": [("x", "north position", "m"), ("y", "east position", "m"), ("z", "down position (depth)", "m"),
@@ -280,24 +282,44 @@ def _compiler() -> str:
 
 
 def _sources(scenario, part: str, controller: str | None):
-    """The generated C files ``{name: text}`` of ``part``, the control period, dt and the law's gains."""
+    """The generated C files ``{name: text}`` of ``part``, dt, the control period and the law (None for the plant)."""
     from .c_law import c_law, control_period
     from .c_plant import c_plant, plant_step
     from .c_reference import c_reference
 
     dt, period = plant_step(scenario), control_period(scenario)
-    files, gains = {}, ()
+    files, law = {}, None
     if part != "controller":
         plant = c_plant(scenario.plant, dt)
         files.update({"qv_plant.h": plant.header, "qv_plant.c": plant.source})
     if part != "plant":
         law = c_law(scenario, controller, tunable=True)
         files.update({"qv_law.h": law.header, "qv_law.c": law.source})
-        gains = law.gains
     if part == "closed-loop":
         ref = c_reference(scenario.reference)
         files.update({"qv_reference.h": ref.header, "qv_reference.c": ref.source})
-    return files, dt, period, gains
+    return files, dt, period, law
+
+
+def parameter_rules(variables, law=None) -> list:
+    """The rule of each variable (:mod:`quasivel.codegen.checks`), None where there is none (inputs, outputs).
+
+    Parameters
+    ----------
+    variables : sequence of FmuVariable
+    law : CLaw, optional
+        The tunable law, whose ``gain_rules`` the gain parameters take.
+    """
+    from .checks import initial_state_rule
+
+    gains = {} if law is None else {name: rule for (name, _, _), rule in zip(law.gains, law.gain_rules)}
+    out = []
+    for v in variables:
+        if v.block == "gain":
+            out.append(gains[v.name.rsplit("_", 1)[0]])
+        else:
+            out.append(initial_state_rule(v.block) if v.block in ("eta0", "nu0") else None)
+    return out
 
 
 #: Scenario options the FMUs reproduce; an option of a real vehicle's table (a current, thrusters,
@@ -338,7 +360,8 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
     ConfigError
         An unknown part, an output path that does not end in ``.fmu`` or is a folder, a
         control period that is not a whole multiple of dt (closed loop), a scenario with a
-        current, thrusters, sensors or quaternion attitude (not in the generated C).
+        current, thrusters, sensors or quaternion attitude (not in the generated C), a start
+        value a parameter's rule refuses, or gains the scenario loader would refuse.
     QuasivelError
         Not on 64-bit Linux, no C compiler, or compilation failed.
     """
@@ -352,17 +375,23 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
         raise QuasivelError(f"FMUs are built for linux64 only; this is {sys.platform}")
     _check_features(scenario)
     try:
-        files, dt, period, gains = _sources(scenario, part, controller)
+        files, dt, period, law = _sources(scenario, part, controller)
     except ConfigError as exc:  # name the scenario's file
         raise exc.located(scenario.source) from None
+    gains = () if law is None else law.gains
     hold = round(period / dt)
     if hold < 1 or abs(hold * dt - period) > 1e-9 * period:
         raise ConfigError(f"the control period {period:g} s is not a whole multiple of dt = {dt:g} s",
                           source=scenario.source, key="control_period")
     n = int(scenario.plant.dof)
     variables = fmu_variables(part, n, scenario.options.get("eta0"), scenario.options.get("nu0"), gains)
-    if any(v.start is not None and not math.isfinite(v.start) for v in variables):
-        raise ConfigError("eta0 and nu0 must be finite", source=scenario.source, key="eta0")
+    rules = parameter_rules(variables, law)
+    for v, r in zip(variables, rules):  # the start values pass the rules fmi2SetReal applies
+        why = None if r is None else r.refusal(v.start, v.name)
+        if why is not None:
+            key = v.block if v.block != "gain" else f"controller.{v.name.rsplit('_', 1)[0]}"
+            raise ConfigError(f"parameter {why}", source=scenario.source, key=key)
+    dissipation = None if law is None else law.dissipation
     ident = model_identifier(scenario.name, part)
     digest = hashlib.sha256(repr((part, ident, sorted(files.items()), variables)).encode()).hexdigest()
     guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "quasivel-fmu:" + digest)) + "}"
@@ -373,7 +402,9 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
     defines = {f"QV_VR_{b.upper()}": str(vr) for b, vr in sorted(first.items())}
     defines.update({"QV_UNIT": "QVP_DT" if part == "plant" else "QV_PERIOD", "QV_STEP_RULE": rule,
                     "QV_HOLD": str(hold), "QV_NGAINS": str(sum(v.block == "gain" for v in variables))})
-    files["qv_fmu_config.h"] = fmi2_config(part, n, guid, variables, defines)
+    if dissipation is not None:
+        defines["QV_VR_K_D"] = str(next(v.vr for v in variables if v.name == "k_D_1"))
+    files["qv_fmu_config.h"] = fmi2_config(part, n, guid, variables, defines, rules, dissipation)
     files["qv_fmu.c"] = fmi2_wrapper()
     xml = _xml(part, scenario, ident, guid, n, variables, step, files)
     with tempfile.TemporaryDirectory(prefix="quasivel-fmu-") as tmp:

@@ -10,6 +10,12 @@
  * held, then the law at the new state and nu_d(t), as the package's simulator does. The law's gains are
  * parameters (QV_NGAINS of them from QV_VR_GAIN, block after block of QV_FMU_N): those set away from
  * their start values before fmi2ExitInitializationMode are applied by qv_law_set_gain.
+ *
+ * Checks (quasivel.codegen.checks, the scenario loader's rules): fmi2SetReal refuses a parameter value
+ * its rule refuses (QV_RULE_*: a gain finite, > 0 or >= 0, <= 1e12; eta0 and nu0 finite and within the
+ * loader's limits) with fmi2Error and one logged line naming the variable, the value and the rule; the
+ * old value stays and the instance stays usable. fmi2ExitInitializationMode checks what depends on
+ * several values: Theorem 1's dissipation on k_D (QV_DISSIPATION) and the initial pitch.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -86,6 +92,14 @@ static const char *const qv_names[QV_NVR] = {
     QV_NAMES
 };
 
+/* the rules of fmi2SetReal, by value reference (qv_fmu_config.h) */
+static const int qv_ruled[QV_NVR] = { QV_RULED };
+static const double qv_rule_lower[QV_NVR] = { QV_RULE_LOWER };
+static const int qv_rule_strict[QV_NVR] = { QV_RULE_STRICT };
+static const double qv_rule_upper[QV_NVR] = { QV_RULE_UPPER };
+static const char *const qv_rule_below[QV_NVR] = { QV_RULE_BELOW };
+static const char *const qv_rule_above[QV_NVR] = { QV_RULE_ABOVE };
+
 enum { QV_INSTANTIATED, QV_INITIALIZATION, QV_STEPPING, QV_TERMINATED, QV_ERROR };
 
 /* everything fmi2GetFMUstate saves */
@@ -126,23 +140,67 @@ static void qv_log(const qv_fmu *c, fmi2Status status, const char *category, con
     c->cb.logger(c->cb.componentEnvironment, c->name, status, category, msg);
 }
 
+/* log an error (always, whatever the debug logging), formatted here: the importer gets the message alone */
+static void qv_log_error(const qv_fmu *c, const char *fmt, va_list ap)
+{
+    char msg[1024];
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    if (c->cb.logger != NULL)
+        c->cb.logger(c->cb.componentEnvironment, c->name, fmi2Error, "logStatusError", msg);
+}
+
 #if defined(__GNUC__)
 static fmi2Status qv_fail(qv_fmu *c, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static fmi2Status qv_refuse(const qv_fmu *c, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 #endif
-/* log an error (always, whatever the debug logging) and put the instance in the error state */
+/* log an error and put the instance in the error state */
 static fmi2Status qv_fail(qv_fmu *c, const char *fmt, ...)
 {
-    char msg[512];
     va_list ap;
     if (c == NULL)
         return fmi2Error;
     va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
+    qv_log_error(c, fmt, ap);
     va_end(ap);
-    if (c->cb.logger != NULL)
-        c->cb.logger(c->cb.componentEnvironment, c->name, fmi2Error, "logStatusError", msg);
     c->s.mode = QV_ERROR;
     return fmi2Error;
+}
+
+/* log an error and refuse the call, which changed nothing: the instance stays usable */
+static fmi2Status qv_refuse(const qv_fmu *c, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    qv_log_error(c, fmt, ap);
+    va_end(ap);
+    return fmi2Error;
+}
+
+/* x as the messages print it: the shortest of %.15g, %.16g, %.17g that reads back (quasivel.codegen.checks.format_value) */
+static const char *qv_format(double x, char buf[32])
+{
+    int digits;
+    if (isnan(x))
+        return "nan";
+    if (isinf(x))
+        return x > 0 ? "inf" : "-inf";
+    for (digits = 15; digits < 17; ++digits) {
+        snprintf(buf, 32, "%.*g", digits, x);
+        if (strtod(buf, NULL) == x)
+            return buf;
+    }
+    snprintf(buf, 32, "%.17g", x);
+    return buf;
+}
+
+/* why the rule of variable vr refuses value v, or NULL: it accepts v (or vr has no rule) */
+static const char *qv_refusal(fmi2ValueReference vr, double v)
+{
+    if (!qv_ruled[vr])
+        return NULL;
+    if (isfinite(v) && (qv_rule_strict[vr] ? v > qv_rule_lower[vr] : v >= qv_rule_lower[vr]) && v <= qv_rule_upper[vr])
+        return NULL;
+    return isfinite(v) && v > qv_rule_upper[vr] ? qv_rule_above[vr] : qv_rule_below[vr];
 }
 
 static void *qv_alloc(const qv_fmu *c, size_t size)
@@ -208,8 +266,7 @@ static fmi2Status qv_apply_gains(qv_fmu *c, double *law)
     for (j = 0; j < QV_NGAINS; ++j) {
         const double v = c->s.r[QV_VR_GAIN + j];
         if (v != qv_start[QV_VR_GAIN + j] && qv_law_set_gain((qv_law *)law, j / QV_FMU_N, j % QV_FMU_N, v) != 0)
-            return qv_fail(c, "parameter %s = %.17g is refused: a gain must be finite and >= 0 (phi > 0)",
-                           qv_names[QV_VR_GAIN + j], v);
+            return qv_fail(c, "parameter %s = %.17g is refused by qv_law_set_gain", qv_names[QV_VR_GAIN + j], v);
     }
 #else
     (void)c;
@@ -217,6 +274,68 @@ static fmi2Status qv_apply_gains(qv_fmu *c, double *law)
 #endif
     return fmi2OK;
 }
+
+#if QV_DISSIPATION
+#if QV_DISS_ONE_POINT
+static const double qv_diss_S[QV_FMU_N * QV_FMU_N] = { QV_DISS_S };
+
+/* whether qv_diss_S + diag(k) is positive definite: its Cholesky factorization (checks.positive_definite) */
+static int qv_diss_positive_definite(const double *k)
+{
+    double a[QV_FMU_N * QV_FMU_N];
+    int i, j, p;
+    memcpy(a, qv_diss_S, sizeof a);
+    for (i = 0; i < QV_FMU_N; ++i)
+        a[i * QV_FMU_N + i] += k[i];
+    for (j = 0; j < QV_FMU_N; ++j) {
+        double d = a[j * QV_FMU_N + j];
+        for (p = 0; p < j; ++p)
+            d -= a[j * QV_FMU_N + p] * a[j * QV_FMU_N + p];
+        if (!(d > 0.0))
+            return 0;
+        d = sqrt(d);
+        a[j * QV_FMU_N + j] = d;
+        for (i = j + 1; i < QV_FMU_N; ++i) {
+            double t = a[i * QV_FMU_N + j];
+            for (p = 0; p < j; ++p)
+                t -= a[i * QV_FMU_N + p] * a[j * QV_FMU_N + p];
+            a[i * QV_FMU_N + j] = t / d;
+        }
+    }
+    return 1;
+}
+#endif
+
+/* Theorem 1's dissipation on the reference's range, on the whole k_D vector (quasivel.codegen.checks.DissipationRule) */
+static fmi2Status qv_check_dissipation(qv_fmu *c)
+{
+    char text[QV_FMU_N * 26 + 4], buf[32];
+    const double *k = c->s.r + QV_VR_K_D;
+    double low = HUGE_VAL;
+    size_t used = 0;
+    int i;
+    for (i = 0; i < QV_FMU_N; ++i)
+        low = k[i] < low ? k[i] : low;
+    if (QV_DISS_MARGIN0 + low > 0.0)
+        return fmi2OK;
+#if QV_DISS_ONE_POINT
+    if (qv_diss_positive_definite(k))
+        return fmi2OK;
+#else
+    {
+        double low_change = HUGE_VAL;
+        for (i = 0; i < QV_FMU_N; ++i)
+            low_change = k[i] - qv_start[QV_VR_K_D + i] < low_change ? k[i] - qv_start[QV_VR_K_D + i] : low_change;
+        if (QV_DISS_MARGIN + low_change > 0.0)
+            return fmi2OK;
+    }
+#endif
+    text[0] = '\0';
+    for (i = 0; i < QV_FMU_N && used < sizeof text; ++i)
+        used += (size_t)snprintf(text + used, sizeof text - used, "%s%s", i ? ", " : "", qv_format(k[i], buf));
+    return qv_fail(c, "k_D = (%s): %s", text, QV_DISS_WHY);
+}
+#endif
 
 /* before initialization is done, the law's outputs use the gain parameters as set so far */
 static fmi2Status qv_gains_if_initializing(qv_fmu *c, double *law)
@@ -385,14 +504,14 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranc
     qv_fmu *f = (qv_fmu *)c;
     (void)toleranceDefined;
     (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
     if (f == NULL)
         return fmi2Error;
     if (f->s.mode != QV_INSTANTIATED)
         return qv_fail(f, "fmi2SetupExperiment is allowed only after fmi2Instantiate");
     if (!isfinite(startTime))
         return qv_fail(f, "startTime must be finite, got %.17g", startTime);
+    if (stopTimeDefined && !(isfinite(stopTime) && stopTime >= startTime))
+        return qv_fail(f, "stopTime must be finite and >= startTime = %.17g s, got %.17g", startTime, stopTime);
     f->s.start_time = startTime;
     f->s.time = startTime;
     return fmi2OK;
@@ -425,6 +544,11 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     st = qv_apply_gains(f, f->s.law);
     if (st != fmi2OK)
         return st;
+#if QV_DISSIPATION
+    st = qv_check_dissipation(f);
+    if (st != fmi2OK)
+        return st;
+#endif
 #endif
 #if QV_HAS_PLANT
     memcpy(f->s.x, f->s.r + QV_VR_ETA0, QV_FMU_N * sizeof(double));
@@ -504,6 +628,14 @@ FMI2_Export fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[
         if (kind == QV_PARAMETER && f->s.mode != QV_INSTANTIATED && f->s.mode != QV_INITIALIZATION)
             return qv_fail(f, "parameter %s can be set only before fmi2ExitInitializationMode",
                            qv_names[vr[k]]);
+    }
+    for (k = 0; k < nvr; ++k) {  /* every value checked before any is written: a refused call changes nothing */
+        const char *why = qv_refusal(vr[k], value[k]);
+        if (why != NULL) {
+            char buf[32], old[32];
+            return qv_refuse(f, "%s = %s: %s; %s stays %s", qv_names[vr[k]], qv_format(value[k], buf), why,
+                             qv_names[vr[k]], qv_format(f->s.r[vr[k]], old));
+        }
     }
     for (k = 0; k < nvr; ++k)
         f->s.r[vr[k]] = value[k];
@@ -689,6 +821,8 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunication
     if (!(fabs(t - f->s.time) <= 1e-6 * QV_UNIT + 1e-12 * fabs(t)))
         return qv_fail(f, "fmi2DoStep from t = %.17g s, but this FMU is at t = %.17g s", t, f->s.time);
     m_real = h / QV_UNIT;
+    if (!(m_real >= 0.5 && m_real < 1e15))  /* also NaN, inf: not cast to an integer */
+        return qv_fail(f, "communication step h = %.17g s is not %s = %.17g s", h, QV_STEP_RULE, QV_UNIT);
     m = (long long)floor(m_real + 0.5);
     if (!(m >= 1 && fabs(h - (double)m * QV_UNIT) <= 1e-6 * QV_UNIT) || (QV_PART == QV_PART_CONTROLLER && m != 1))
         return qv_fail(f, "communication step h = %.17g s is not %s = %.17g s", h, QV_STEP_RULE, QV_UNIT);
