@@ -52,9 +52,10 @@ def browser():
         b.close()
 
 
-def _open(browser, path: Path):
-    """Load ``path``; return ``(page, requests, console errors)`` once every figure has drawn."""
-    page = browser.new_page(viewport={"width": 1300, "height": 900})
+def _open(browser, path: Path, width: int = 1300):
+    """Load ``path`` in a ``width`` px wide window; return ``(page, requests, console errors)`` once every
+    figure has drawn."""
+    page = browser.new_page(viewport={"width": width, "height": 900})
     requests, errors = [], []
     page.on("request", lambda r: requests.append(r.url))
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
@@ -167,8 +168,58 @@ def test_sweep_report_page_in_browser(browser, tmp_path):
     from quasivel.studies.sweep_results import read_sweep
 
     n_ok = int((read_sweep(db).status == "ok").sum())
-    assert f"ok\t{n_ok}" in page.inner_text("h2:has-text('Outcomes') + table")
+    assert f"ok\t{n_ok}" in page.inner_text("h2:has-text('Outcomes') + .scroll table")
     page.close()
+
+
+@pytest.fixture(scope="module")
+def bluerov2_page(tmp_path_factory):
+    """report.html of a real run of the shipped bluerov2_current (eight thrusters, current, sensors)."""
+    out = tmp_path_factory.mktemp("bluerov2")
+    write_run(load_scenario("bluerov2_current"), out, plots=False, html=True, t_final=3.0)
+    return out / "report.html"
+
+
+#: The smallest height (px) of a thrust panel's plot area at 1400 px: as a single-run panel, not squashed.
+MIN_PANEL_HEIGHT = 150
+
+
+def test_pages_fit_a_1400_px_window(browser, outputs, bluerov2_page):
+    """At 1400 px no page scrolls sideways (a wide table scrolls inside its own box); the BlueROV2's eight
+    thrust panels stand in a grid, each as tall as a single-run panel; every trace takes the shared palette."""
+    from quasivel.io.style import PALETTE
+
+    pages = {"bluerov2_current run": bluerov2_page, "case3 run": outputs["out"] / "run" / "report.html",
+             "compare": outputs["out"] / "compare" / "report.html"}
+    for what, path in pages.items():
+        page, _, errors = _open(browser, path, width=1400)
+        assert errors == [], (what, errors)
+        scroll, inner = page.evaluate("() => [document.documentElement.scrollWidth, window.innerWidth]")
+        assert scroll <= inner, f"{what}: the page is {scroll} px wide in a {inner} px window"
+        wide = page.evaluate("() => [...document.querySelectorAll('body *')].filter(e => "
+                             "e.getBoundingClientRect().right > window.innerWidth + 0.5 && !e.closest('.scroll'))"
+                             ".map(e => e.tagName + '.' + e.className)")
+        assert wide == [], (what, wide)
+        if what == "bluerov2_current run":
+            panels = page.evaluate("() => { const l = document.getElementById('fig-run-thrust')._fullLayout; "
+                                   "return Object.keys(l).filter(k => /^yaxis[0-9]*$/.test(k))"
+                                   ".map(k => [l[k]._length, l[k].domain[0], l[k].anchor]); }")
+            assert len(panels) == 8
+            assert min(h for h, _, _ in panels) >= MIN_PANEL_HEIGHT, panels
+            xs = page.evaluate("() => { const l = document.getElementById('fig-run-thrust')._fullLayout; "
+                               "return [...new Set(Object.keys(l).filter(k => /^xaxis[0-9]*$/.test(k))"
+                               ".map(k => l[k].domain[0]))]; }")
+            assert len(xs) == 2  # two columns: T1-T4 (horizontal) and T5-T8 (vertical)
+            colors = page.evaluate("() => document.getElementById('fig-run-thrust').data.map(t => t.line.color)")
+            assert colors == list(PALETTE[:8])
+            errs = page.evaluate("() => document.getElementById('fig-run-velocity_errors').data.slice(0, 6)"
+                                 ".map(t => t.line.color)")
+            assert errs == list(PALETTE[:6])
+        if what == "compare":
+            colors = page.evaluate("() => [...new Set(document.getElementById('fig-compare-errors').data"
+                                   ".map(t => t.line.color))]")
+            assert colors == list(PALETTE[: len(outputs["compare"])])
+        page.close()
 
 
 def test_no_plots_writes_no_html(tmp_path):

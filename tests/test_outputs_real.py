@@ -340,3 +340,195 @@ def test_bluerov2_current_end_to_end(tmp_path):
     doc = json.loads((cmp / "metrics.json").read_text())["controllers"]
     assert all(r["status"] != "ok" or "thruster_saturated_fraction" in r for r in doc.values())
     assert "thr sat [%]" in res.output.splitlines()[0]
+
+
+# ----------------------------------------------------------------------------- outputs written for their scenario
+def _params_table(page: str) -> dict:
+    """``parameter -> value`` of report.html's parameter table (plain text)."""
+    import html
+    import re
+
+    table = re.search(r'<table class="params">(.*?)</table>', page, re.S).group(1)
+    return {html.unescape(a): html.unescape(b) for a, b in re.findall(r"<tr><td>(.*?)</td><td>(.*?)</td></tr>", table)}
+
+
+def _body(page: str) -> str:
+    """The page without its <head> (where plotly.js is inlined)."""
+    return page.split("</head>", 1)[1]
+
+
+@pytest.fixture(scope="module")
+def real_runs(tmp_path_factory):
+    """report.html and the figures of short runs of three shipped scenarios (real kernel runs)."""
+    out = tmp_path_factory.mktemp("real")
+    runs = {}
+    for name, kw in (("bluerov2_current", dict(t_final=2.0)), ("case3", dict(dt=0.02, t_final=2.0)),
+                     ("hovercraft", dict(t_final=2.0))):
+        sc = load_scenario(name)
+        result, summary = write_run(sc, out / name, plots=False, html=True, **kw)
+        runs[name] = (sc, result, (out / name / "report.html").read_text(encoding="utf-8"))
+    return runs
+
+
+def test_parameter_table_names_every_feature_of_bluerov2_current(real_runs):
+    """The table says what ran: current, sensors, allocation, integrator, attitude, feed-forward, and that the
+    thrusters bound tau (per axis: the vehicle file's tau_max, which docs/vehicles.md derives from them)."""
+    from helpers import builtin_dict
+
+    from quasivel.io.describe import number_text
+
+    spec = builtin_dict("scenarios", "bluerov2_current")
+    vehicle = builtin_dict("vehicles", spec["vehicle"])
+    sc, result, page = real_runs["bluerov2_current"]
+    rows = _params_table(page)
+    v_c = spec["environment"]["current"]
+    assert rows["current"].startswith("constant") and f"{number_text([float(x) for x in v_c])} m/s" in rows["current"]
+    assert rows["current feed-forward"].startswith("off")
+    sensors = rows["sensors"]
+    assert number_text([float(x) for x in spec["sensors"]["noise_nu"]]) in sensors
+    assert number_text([float(x) for x in spec["sensors"]["noise_eta"]]) in sensors
+    assert f"seed {spec['sensors']['seed']}" in sensors and "delay none" in sensors
+    k = len(vehicle["thrusters"])
+    assert f"{k} thrusters" in rows["allocation"] and f"method {spec['actuators']['method']}" in rows["allocation"]
+    assert "T_c 0.05 s each" in rows["allocation"]  # the thruster lag of the vehicle file
+    law = rows["integrator (law)"]
+    assert law.startswith("discrete") and f"{spec['control_period']:g} s" in law
+    assert rows["control period"] == f"{spec['control_period']} s"
+    assert rows["attitude"].startswith("euler")
+    limits = rows["limits on τ"]
+    assert "unsaturated" not in limits and f"the {k} thrusters bound" in limits
+    f_min, f_max = vehicle["thrusters"][0]["f_min"], vehicle["thrusters"][0]["f_max"]
+    assert f"[{f_min:g}, {f_max:g}] N" in limits
+    for i, (axis, cap) in enumerate(zip("uvwpqr", vehicle["tau_max"])):
+        assert f"{axis} {cap:.4g} {'N' if i < 3 else 'N m'}" in limits, (axis, cap, limits)
+
+
+def test_parameter_table_of_a_plain_run_says_the_features_are_off(real_runs):
+    rows = _params_table(real_runs["case3"][2])
+    assert rows["limits on τ"] == "none (unsaturated)"
+    assert rows["current"] == "none (still water)" and rows["sensors"].startswith("none")
+    assert rows["allocation"].startswith("none") and rows["integrator (law)"].startswith("continuous")
+    hover = _params_table(real_runs["hovercraft"][2])
+    assert "the 3 thrusters bound" in hover["limits on τ"] and "plane" in hover
+    assert "(not in both directions)" in hover["limits on τ"]  # fans that only push forwards
+
+
+def _texts(fig) -> str:
+    return " | ".join([fig._suptitle.get_text()] + [ax.get_title(loc="left") for ax in fig.axes])
+
+
+def _claim_lines(fig) -> list:
+    return [ln for ax in fig.axes for ln in ax.lines if list(ln.get_xdata()) == [30.0, 30.0]]
+
+
+def test_paper_markers_only_on_the_paper_cases(real_runs, tmp_path):
+    """Fig. numbers and the t = 30 s claim marker on case3, on no other scenario (nor a copy of case3's file)."""
+    import shutil
+
+    from quasivel.io.style import paper_case
+
+    sc, r, page = real_runs["case3"]
+    assert paper_case(r.metadata) == "case3"
+    assert "Fig. 3 of the paper" in plots.plot_desired(r)._suptitle.get_text()
+    errors = plots.plot_errors(r)
+    assert "Fig. 8 of the paper" in errors._suptitle.get_text() and "t = 30 s of the claims" in _texts(errors)
+    assert len(_claim_lines(errors)) == 1
+    assert "Fig. 9 of the paper" in plots.plot_control(r)._suptitle.get_text()
+    body = _body(page)
+    for words in ("Fig. 3 of the paper", "Fig. 8 of the paper", "Fig. 9 of the paper", "t = 30 s of the claims"):
+        assert words in body, words
+
+    copy = shutil.copy(qhtml.__file__.replace("io/html.py", "data/scenarios/case3.toml"), tmp_path / "case3.toml")
+    mine = load_scenario(copy).simulate(dt=0.05, t_final=0.5)
+    assert mine.metadata["scenario"] == "case3" and paper_case(mine.metadata) is None
+    others = [real_runs["bluerov2_current"][1], real_runs["hovercraft"][1], mine]
+    for res in others:
+        for fn in (plots.plot_desired, plots.plot_errors, plots.plot_control):
+            fig = fn(res)
+            assert "Fig." not in _texts(fig) and "claims" not in _texts(fig), (res.metadata["scenario"], _texts(fig))
+            assert not _claim_lines(fig)
+    for name in ("bluerov2_current", "hovercraft"):
+        body = _body(real_runs[name][2])
+        assert "Fig. " not in body and "claims" not in body, name
+    assert paper_case({**r.metadata, "controller": "pid"}) is None  # the paper's figures are of its law
+
+
+def test_one_palette_for_the_png_figures(real_runs):
+    from matplotlib.colors import to_hex
+
+    from quasivel.io.style import PALETTE
+
+    r = real_runs["bluerov2_current"][1]
+    fig = plots.plot_errors(r)
+    assert [to_hex(ln.get_color()) for ln in fig.axes[0].lines] == list(PALETTE[:3])
+    assert [to_hex(ln.get_color()) for ln in fig.axes[1].lines] == list(PALETTE[3:6])
+    lines = {ax.lines[0].get_label(): ax.lines[0] for ax in plots.plot_thrust(r).axes if ax.get_visible()}
+    assert [to_hex(lines[f"f{i + 1}"].get_color()) for i in range(8)] == list(PALETTE[:8])
+
+
+def _overlaps(a, b) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+@pytest.fixture(scope="module")
+def bluerov2_compare(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cmp")
+    results, rows = qcompare.write_comparison(load_scenario("bluerov2_current"), out, ["gvc", "slotine_li", "pid"],
+                                              plots=False, t_final=2.0)
+    return out, results
+
+
+def test_compare_says_when_two_laws_coincide(bluerov2_compare, tmp_path):
+    """slotine_li and gvc give the same traces on the BlueROV2 (M diagonal, Upsilon = I): the legend says so."""
+    from quasivel import load_vehicle
+    from quasivel.io.html import write_compare_page
+    from quasivel.io.style import overlay_labels
+
+    _, results = bluerov2_compare
+    M = load_vehicle("bluerov2_heavy").M
+    assert np.count_nonzero(M - np.diag(np.diag(M))) == 0  # so Upsilon = I
+    a, b = results["gvc"], results["slotine_li"]
+    for x, y in ((a.error, b.error), (a.tau, b.tau)):
+        assert np.max(np.abs(x - y)) <= 1e-9 * np.max(np.abs(x))
+    assert np.max(np.abs(results["pid"].tau - a.tau)) > 1e-3 * np.max(np.abs(a.tau))
+    labels = overlay_labels(results)
+    assert labels == {"gvc": ("gvc", None), "slotine_li": ("slotine_li = gvc here: Upsilon = I", "gvc"),
+                      "pid": ("pid", None)}
+    fig = plots.plot_comparison(results, "error")
+    legend = next(ax.get_legend() for ax in fig.axes if ax.get_legend())
+    assert [t.get_text() for t in legend.get_texts()] == ["gvc", "slotine_li = gvc here: Upsilon = I", "pid"]
+    dashed = [ln for ln in fig.axes[0].lines if ln.get_label().startswith("slotine_li")]
+    assert dashed and dashed[0].get_linestyle() == "--"  # drawn over gvc's, both visible
+    page = write_compare_page(tmp_path / "report.html", load_scenario("bluerov2_current"), results,
+                              {n: {"controller": n, "status": "ok"} for n in results}).read_text(encoding="utf-8")
+    assert _body(page).count("slotine_li = gvc here: Upsilon = I") >= 3  # the note and each figure's legend
+
+
+def test_compare_figures_legend_off_the_data_and_titles_apart(bluerov2_compare):
+    _, results = bluerov2_compare
+    for quantity in ("error", "tau"):
+        fig = plots.plot_comparison(results, quantity)
+        renderer = fig.canvas.get_renderer()
+        legend = next(ax.get_legend() for ax in fig.axes if ax.get_legend()).get_window_extent(renderer)
+        panels = [ax.get_window_extent(renderer) for ax in fig.axes]
+        assert not any(_overlaps(legend, p) for p in panels), quantity  # beside the panels, over no data
+        assert legend.x1 <= fig.bbox.x1 and legend.y1 <= fig.bbox.y1  # and inside the figure
+        title = fig._suptitle.get_window_extent(renderer)
+        tops = [ax.title.get_window_extent(renderer) for ax in fig.axes] + [
+            ax._left_title.get_window_extent(renderer) for ax in fig.axes]
+        gap = min(title.y0 - t.y1 for t in tops if t.width > 0)
+        assert gap >= 0.1 * fig.dpi, f"{quantity}: the figure title is {gap:.1f} px above a panel title"
+
+
+def test_overlay_labels_detect_coinciding_traces_numerically():
+    from quasivel.io.style import overlay_labels
+
+    a = _result(K=50, dof=6, thrust=False, seed=3)
+    near = dataclasses.replace(a, nu=a.nu * (1 + 1e-12), tau=a.tau * (1 + 1e-12))
+    far = dataclasses.replace(a, nu=a.nu * (1 + 1e-6))
+    labels = overlay_labels({"gvc": a, "slotine_li": near, "pid": far})
+    assert labels["slotine_li"] == ("slotine_li = gvc here", "gvc")  # no decomposition in the metadata: no reason
+    assert labels["pid"] == ("pid", None)
+    case3 = load_scenario("case3")
+    results, _ = qcompare.compare(case3, ["gvc", "slotine_li"], dt=0.02, t_final=1.0)
+    assert overlay_labels(results) == {"gvc": ("gvc", None), "slotine_li": ("slotine_li", None)}  # Upsilon != I

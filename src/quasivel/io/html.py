@@ -11,6 +11,9 @@ Pages: :func:`write_run_page` (``quasivel run``), :func:`write_paper_page`
 shows beside it, and a table of all claims at the top), :func:`write_compare_page`
 (``quasivel compare``: overlays) and :func:`write_sweep_page` (``quasivel sweep-report``:
 envelopes, histograms, the certificate metrics). Plotly is imported only when a page is written.
+
+A run's parameter table names every feature that ran (:mod:`quasivel.io.describe`); the paper's figure numbers
+stand only on its cases, the colours are the PNGs' (:mod:`quasivel.io.style`); wide tables scroll in their box.
 """
 
 from __future__ import annotations
@@ -20,6 +23,9 @@ import string
 from pathlib import Path
 
 import numpy as np
+
+from .describe import number_text as _num, parameter_rows, rms_window, thruster_orientations
+from .style import CLAIM_TIME, color, overlay_labels, paper_figure
 
 __all__ = ["MAX_POINTS", "write_run_page", "write_paper_page", "write_compare_page", "write_sweep_page",
            "markdown_table", "claim_figure"]
@@ -48,9 +54,13 @@ h1 { font-size: 1.5em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: .2e
 table { border-collapse: collapse; margin: .6em 0; font-size: .9em; }
 th, td { border: 1px solid #ccc; padding: .25em .5em; text-align: left; vertical-align: top; }
 th { background: #f3f3f3; }
+table.params td { overflow-wrap: anywhere; }
+.scroll { max-width: 100%; overflow-x: auto; }
 .row { display: flex; gap: 1em; align-items: flex-start; flex-wrap: wrap; }
-.row > .fig { flex: none; width: 70%; min-width: 0; }
+.row > .fig { flex: none; width: 66%; min-width: 0; }
 .row > .side { flex: 1; min-width: 0; }
+.side table { font-size: .85em; }
+.fig { min-width: 0; max-width: 100%; }
 @media (max-width: 900px) { .row > .fig { width: 100%; } }
 .yes { color: #176117; font-weight: bold; } .no { color: #b00020; font-weight: bold; } .unchecked { color: #8a6d00; }
 .note { color: #555; font-size: .9em; }
@@ -82,20 +92,17 @@ def _thin(n: int) -> np.ndarray:
     return idx
 
 
-def _color(i: int) -> str:
-    """The i-th colour of Plotly's default sequence (an axis keeps its colour across panels)."""
-    from plotly.colors import qualitative
-
-    return qualitative.Plotly[i % len(qualitative.Plotly)]
-
-
 def _split(dof: int):
     return ([0, 1, 2], [3, 4, 5]) if dof == 6 else ([0, 1], [2])
 
 
-def _fig_html(fig, div_id: str) -> str:
-    fig.update_layout(margin=dict(l=70, r=20, t=105, b=50), template="plotly_white", hovermode="x unified",
-                      legend=dict(orientation="h", yanchor="bottom", y=1.03, x=0))
+def _fig_html(fig, div_id: str, legend: str = "top") -> str:
+    """The figure's ``<div>``: the legend in a row above the panels (``top``), in a column right of them
+    (``right``), or none (``none``)."""
+    where = {"top": dict(orientation="h", yanchor="bottom", y=1.03, x=0),
+             "right": dict(orientation="v", xanchor="left", x=1.02, yanchor="top", y=1.0), "none": {}}[legend]
+    fig.update_layout(margin=dict(l=70, r=20, t=105 if legend == "top" else 80, b=50), template="plotly_white",
+                      hovermode="x unified", legend=where, **({"showlegend": False} if legend == "none" else {}))
     fig.update_layout(title=dict(y=0.995, yanchor="top", x=0.01))
     return fig.to_html(full_html=False, include_plotlyjs=False, div_id=f"fig-{div_id}",  # not a heading's id
                        config={"displaylogo": False, "responsive": True})
@@ -114,7 +121,8 @@ def _table(head, rows, cls: str = "", tid: str = "") -> str:
     attrs = (f' class="{cls}"' if cls else "") + (f' id="{tid}"' if tid else "")
     h = "".join(f"<th>{_esc(c)}</th>" for c in head)
     body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
-    return f"<table{attrs}><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
+    # in a box of its own that scrolls sideways when the table is wider than its column (never the page)
+    return f'<div class="scroll"><table{attrs}><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table></div>'
 
 
 def markdown_table(lines) -> str:
@@ -145,9 +153,48 @@ def _write(path, title: str, body: str) -> Path:
 
 
 # ----------------------------------------------------------------------------- one run
-def _run_figures(result, prefix: str) -> list[tuple[str, str, str]]:
+def _thrust_figure(result, idx, head: str, prefix: str, scenario=None) -> str:
+    """Thrust f_i(t) of each thruster, bounds dashed: a grid of panels (two columns past four thrusters,
+    filled column by column as ``thrust.png``), each panel as tall as a single-run panel."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    f = np.asarray(result.thrust, dtype=float)[idx]
+    t = result.t[idx]
+    info = result.thruster_summary()["thrusters"]
+    k = f.shape[1]
+    cols = 2 if k > 4 else 1
+    rows = -(-k // cols)
+    height = 130 + 250 * rows  # 80 px title, 50 px axis; 250 px a row, 65 of them between panels
+    where = lambda i: (i % rows + 1, i // rows + 1)  # noqa: E731  column-major, as thrust.png
+    groups = thruster_orientations(scenario)
+    titles = [None] * (rows * cols)
+    for i, d in enumerate(info):
+        r, c = where(i)
+        titles[(r - 1) * cols + c - 1] = f"f{i + 1} ({d['name']}{', ' + groups[i] if groups else ''}) [N]"
+    fig = make_subplots(rows=rows, cols=cols, shared_xaxes=True, subplot_titles=titles,
+                        vertical_spacing=65 / (height - 130), horizontal_spacing=0.1)
+    fig.update_layout(height=height)
+    for i, d in enumerate(info):
+        r, c = where(i)
+        fig.add_trace(go.Scatter(x=t, y=f[:, i], name=f"f{i + 1} ({d['name']})", mode="lines",
+                                 line=dict(color=color(i))), row=r, col=c)
+        bounds = [b for b in (d["f_min"], d["f_max"]) if b is not None]
+        for b in bounds:
+            fig.add_hline(y=b, line=dict(color="black", width=1, dash="dash"), row=r, col=c)
+        lo, hi = min([*bounds, float(np.min(f[:, i]))]), max([*bounds, float(np.max(f[:, i]))])
+        pad = 0.08 * (hi - lo) if hi > lo else 1.0  # the dashed bounds clear of the panel's title
+        fig.update_yaxes(title_text="[N]", range=[lo - pad, hi + pad], row=r, col=c)
+    for c in range(cols):
+        fig.update_xaxes(title_text="t [s]", showticklabels=True, row=min(rows, k - c * rows), col=c + 1)
+    fig.update_layout(title=dict(text=f"Thrust f_i of each thruster, bounds dashed — {head}", font=dict(size=14)))
+    return _fig_html(fig, f"{prefix}thrust", legend="none")
+
+
+def _run_figures(result, prefix: str, scenario=None) -> list[tuple[str, str, str]]:
     """``(key, heading, html)`` of the run's figures: desired velocities, errors (with |error| log), control, K_i,
-    and with thrusters the thrust f_i(t) of each with its bounds dashed."""
+    and with thrusters the thrust f_i(t) of each with its bounds dashed. The paper's figure numbers and the
+    claims' time stand only on the paper's cases (:func:`quasivel.io.style.paper_case`)."""
     import plotly.graph_objects as go
 
     idx = _thin(len(result.t))
@@ -155,38 +202,45 @@ def _run_figures(result, prefix: str) -> list[tuple[str, str, str]]:
     n = result.dof
     lin, ang = _split(n)
     labels = list(result.labels)
-    case = result.metadata.get("scenario") or result.metadata.get("vehicle", "")
-    head = f"{case}: {result.metadata.get('controller', '')}, dt = {result.metadata.get('dt')} s"
+    md = result.metadata
+    case = md.get("scenario") or md.get("vehicle", "")
+    head = f"{case}: {md.get('controller', '')}, dt = {md.get('dt')} s"
+    paper_run = paper_figure(md, "velocity_errors") is not None
     out = []
 
     def two(key, heading, data, names, units, what, extra_log=False):
+        number = paper_figure(md, key)
+        heading += f" (Fig. {number} of the paper)" if number else ""
         rows = 3 if extra_log else 2
         titles = [f"a) linear {what} [{units[lin[0]]}]", f"b) angular {what} [{units[ang[0]]}]"]
         if extra_log:
-            titles.append("c) |velocity error| of every axis, log scale (the claims about t ≥ 30 s)")
+            titles.append("c) |velocity error| of every axis, log scale"
+                          + (f" (dashed: t = {CLAIM_TIME:g} s of the claims)" if paper_run else ""))
         fig = _figure(rows, titles, 300 * rows)
         for row, ax in ((1, lin), (2, ang)):
             for i in ax:
                 fig.add_trace(go.Scatter(x=t, y=data[idx, i], name=names[i], mode="lines", legendgroup=names[i],
-                                         line=dict(color=_color(i))), row=row, col=1)
+                                         line=dict(color=color(i))), row=row, col=1)
             fig.update_yaxes(title_text=f"[{units[ax[0]]}]", row=row, col=1)
         if extra_log:
             mag = np.abs(data[idx])
             mag = np.where(mag > 0, mag, np.nan)
             for i in range(n):
                 fig.add_trace(go.Scatter(x=t, y=mag[:, i], name=f"|{names[i]}| [{units[i]}]", mode="lines",
-                                         legendgroup=names[i], showlegend=False, line=dict(width=1, color=_color(i))),
+                                         legendgroup=names[i], showlegend=False, line=dict(width=1, color=color(i))),
                               row=3, col=1)
             fig.update_yaxes(type="log", title_text="|error|", row=3, col=1)
+            if paper_run:
+                fig.add_vline(x=CLAIM_TIME, line=dict(color="black", width=1, dash="dash"), row=3, col=1)
         fig.update_xaxes(title_text="t [s]", row=rows, col=1)
         fig.update_layout(title=dict(text=f"{heading} — {head}", font=dict(size=14)))
         out.append((key, heading, _fig_html(fig, f"{prefix}{key}")))
 
-    two("desired_velocities", "Desired velocities ν_d (Fig. 3)", result.nu_d, [f"{k}_d" for k in labels],
+    two("desired_velocities", "Desired velocities ν_d", result.nu_d, [f"{k}_d" for k in labels],
         _NU_UNITS[n], "desired velocity")
-    two("velocity_errors", "Velocity errors Δν = ν_d − ν (Figs. 4, 6, 8)", result.error,
+    two("velocity_errors", "Velocity errors Δν = ν_d − ν", result.error,
         [f"Δ{k}" for k in labels], _NU_UNITS[n], "velocity error", extra_log=True)
-    two("control", "Applied forces and torques τ (Figs. 5, 7, 9)", result.tau, list(_tau_names(result)),
+    two("control", "Applied forces and torques τ", result.tau, list(_tau_names(result)),
         _TAU_UNITS[n], "force / torque")
     if result.has_plant_decomposition:
         K = result.quasi_velocity_energy[idx]
@@ -194,8 +248,8 @@ def _run_figures(result, prefix: str) -> list[tuple[str, str, str]]:
                           "c) kinetic energy Σ K_i = ½ νᵀ M ν [J]"], 900)
         for row, ax in ((1, lin), (2, ang)):
             for i in ax:
-                fig.add_trace(go.Scatter(x=t, y=K[:, i], name=f"K{i + 1} (ξ_{labels[i]})", mode="lines"),
-                              row=row, col=1)
+                fig.add_trace(go.Scatter(x=t, y=K[:, i], name=f"K{i + 1} (ξ_{labels[i]})", mode="lines",
+                                         line=dict(color=color(i))), row=row, col=1)
         fig.add_trace(go.Scatter(x=t, y=K.sum(axis=1), name="Σ K_i", mode="lines", line=dict(color="black")),
                       row=3, col=1)
         for row in (1, 2, 3):
@@ -206,24 +260,8 @@ def _run_figures(result, prefix: str) -> list[tuple[str, str, str]]:
         out.append(("quasi_velocity_energy", "Quasi-velocity energy K_i = ½ N_i ξ_i²",
                     _fig_html(fig, f"{prefix}quasi_velocity_energy")))
     if getattr(result, "thrust", None) is not None and np.shape(result.thrust)[1] > 0:
-        f = np.asarray(result.thrust, dtype=float)[idx]
-        info = result.thruster_summary()["thrusters"]
-        k = f.shape[1]
-        from plotly.subplots import make_subplots
-
-        fig = make_subplots(rows=k, cols=1, shared_xaxes=True, subplot_titles=[f"f{i + 1} ({d['name']}) [N]"
-                            for i, d in enumerate(info)], vertical_spacing=min(0.08, 0.6 / max(1, k - 1)))
-        fig.update_layout(height=110 + 170 * k)
-        for i, d in enumerate(info):
-            fig.add_trace(go.Scatter(x=t, y=f[:, i], name=f"f{i + 1} ({d['name']})", mode="lines",
-                                     line=dict(color=_color(i))), row=i + 1, col=1)
-            for b in (d["f_min"], d["f_max"]):
-                if b is not None:
-                    fig.add_hline(y=b, line=dict(color="black", width=1, dash="dash"), row=i + 1, col=1)
-            fig.update_yaxes(title_text="[N]", row=i + 1, col=1)
-        fig.update_xaxes(title_text="t [s]", row=k, col=1)
-        fig.update_layout(title=dict(text=f"Thrust f_i of each thruster, bounds dashed — {head}", font=dict(size=14)))
-        out.append(("thrust", "Thrust f_i(t) of each thruster (bounds dashed)", _fig_html(fig, f"{prefix}thrust")))
+        out.append(("thrust", "Thrust f_i(t) of each thruster (bounds dashed)",
+                    _thrust_figure(result, idx, head, prefix, scenario)))
     if getattr(result, "eta_d", None) is not None:
         out.extend(_pose_figures(result, idx, head, prefix))
     return out
@@ -240,8 +278,8 @@ def _pose_figures(result, idx, head: str, prefix: str) -> list[tuple[str, str, s
     a, b = (1, 0) if not vertical else (0, 1)  # east right, north up; or x right, depth down
     fig = go.Figure()
     fig.add_trace(go.Scatter(x=eta_d[:, a], y=eta_d[:, b], name="desired (reference model)", mode="lines",
-                             line=dict(color=_color(1), dash="dash")))
-    fig.add_trace(go.Scatter(x=eta[:, a], y=eta[:, b], name="vehicle", mode="lines", line=dict(color=_color(0))))
+                             line=dict(color=color(1), dash="dash")))
+    fig.add_trace(go.Scatter(x=eta[:, a], y=eta[:, b], name="vehicle", mode="lines", line=dict(color=color(0))))
     fig.update_xaxes(title_text="x (north) [m]" if vertical else "y (east) [m]")
     fig.update_yaxes(title_text="z (down) [m]" if vertical else "x (north) [m]", scaleanchor="x", scaleratio=1,
                      autorange="reversed" if vertical else True)
@@ -255,7 +293,7 @@ def _pose_figures(result, idx, head: str, prefix: str) -> list[tuple[str, str, s
     for row, ax in ((1, lin), (2, ang)):
         for i in ax:
             fig.add_trace(go.Scatter(x=result.t[idx], y=e[:, i], name=f"e_{result.eta_labels[i]}", mode="lines",
-                                     line=dict(color=_color(i))), row=row, col=1)
+                                     line=dict(color=color(i))), row=row, col=1)
     fig.update_xaxes(title_text="t [s]", row=2, col=1)
     fig.update_layout(title=dict(text=f"Pose error η − η_d — {head}", font=dict(size=14)))
     return [("track", "Track and desired track (pose reference)", track),
@@ -288,43 +326,26 @@ def _thruster_table(summary: dict) -> str:
     return _table(head, rows, cls="thrusters") + note
 
 
-def _num(v) -> str:
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_num(x) for x in v) + "]"
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    return str(v)
-
-
 def _parameters(scenario, result) -> str:
-    """The scenario's parameters: vehicle, controller and gains, limits, dt, horizon, reference."""
-    md = result.metadata
-    rows = []
-    if scenario is not None:
-        rows += [("scenario", f"{scenario.name} ({scenario.source or 'built-in'})"),
-                 ("description", scenario.description)]
-        p = scenario.plant
-        rows += [("vehicle", f"{p.name}: {p.dof} DOF, m = {float(p.mass):.6g} kg"
-                  + (f" — {p.description}" if getattr(p, "description", "") else "")),
-                 ("reference", scenario.describe_reference().removeprefix("reference: "))]
-    else:
-        rows += [("vehicle", md.get("vehicle", "")), ("reference", md.get("reference", ""))]
-    rows += [("controller", f"{md.get('controller', '')} (model: {md.get('controller_model', '')})")]
-    for k, v in (md.get("gains") or {}).items():
-        rows.append((f"gain {k}", _num(v)))
-    rows += [("tau_max", _num(md["tau_max"]) if md.get("tau_max") is not None else "none (unsaturated)"),
-             ("dt", f"{md.get('dt')} s ({md.get('integrator', 'rk4')}, zero-order hold)"),
-             ("control period", f"{md.get('control_period')} s"), ("t_final", f"{float(result.t[-1]):g} s"),
-             ("log_every", md.get("log_every", 1)), ("samples logged", len(result.t))]
+    """The scenario's parameters and every feature of the run (:func:`quasivel.io.describe.parameter_rows`)."""
+    rows = parameter_rows(result, scenario)
     return _table(("parameter", "value"), [(_esc(a), _esc(b)) for a, b in rows], cls="params")
 
 
-def _summary_table(summary: dict, dof: int) -> str:
+def _summary_table(summary: dict, result) -> str:
+    """Per axis, with its unit: RMS error over the closing window, final error, peak |tau|, time clipped."""
     axes = summary.get("axes", {})
-    keys = [k for k in ("rms_last_10s", "final_error", "max_abs_tau", "saturated_fraction") if
-            axes and k in next(iter(axes.values()))]
-    rows = [[_esc(a)] + [_esc(_num(v.get(k))) for k in keys] for a, v in axes.items()]
-    return _table(["axis"] + keys, rows, cls="summary")
+    nu_u, tau_u = _NU_UNITS.get(result.dof, ()), _TAU_UNITS.get(result.dof, ())
+    cols = [c for c in (("rms_last_10s", "RMS error", nu_u), ("final_error", "final error", nu_u),
+                        ("max_abs_tau", "peak |τ|", tau_u), ("saturated_fraction", "τ clipped [%]", None))
+            if axes and c[0] in next(iter(axes.values()))]
+    cell = lambda x, units, i: (("" if x is None else f"{100 * x:.3g}") if units is None  # noqa: E731
+                                else f"{x:.4g} {units[i]}" if isinstance(x, (int, float)) else _num(x))
+    rows = [[_esc(a)] + [_esc(cell(v.get(key), units, i)) for key, _, units in cols]
+            for i, (a, v) in enumerate(axes.items())]
+    return (_table(["axis"] + [h for _, h, _ in cols], rows, cls="summary")
+            + f'<p class="note">RMS error over {_esc(rms_window(result))}; τ clipped: the share of the time '
+            "the command is cut by tau_max.</p>")
 
 
 def write_run_page(path, result, scenario=None, summary: dict | None = None) -> Path:
@@ -343,16 +364,19 @@ def write_run_page(path, result, scenario=None, summary: dict | None = None) -> 
     """
     name = result.metadata.get("scenario") or result.metadata.get("vehicle", "run")
     body = [f"<h2>Parameters</h2>{_parameters(scenario, result)}"]
-    for key, heading, fig in _run_figures(result, "run-"):
+    for key, heading, fig in _run_figures(result, "run-", scenario):
         side = ""
         if key == "velocity_errors" and summary:
-            side = f"<h3>Per-axis metrics</h3>{_summary_table(summary, result.dof)}"
+            side = f"<h3>Per-axis metrics</h3>{_summary_table(summary, result)}"
             if "final_lyapunov" in summary:
                 side += f"<p>Final Lyapunov function L (30) = {summary['final_lyapunov']:.4g} J</p>"
         if key == "track" and summary and summary.get("position"):
             side = f"<h3>Position metrics (m, rad)</h3>{_position_table(summary['position'])}"
-        if key == "thrust" and summary and summary.get("thrusters"):
-            side = f"<h3>Per-thruster metrics</h3>{_thruster_table(summary)}"
+        if key == "thrust":  # the grid of panels takes the width, its table stands under it
+            table = f"<h3>Per-thruster metrics</h3>{_thruster_table(summary)}" if summary and summary.get(
+                "thrusters") else ""
+            body.append(f'<h2 id="{key}">{_esc(heading)}</h2><div class="fig wide">{fig}</div>{table}')
+            continue
         body.append(f'<h2 id="{key}">{_esc(heading)}</h2><div class="row"><div class="fig">{fig}</div>'
                     f'<div class="side">{side}</div></div>')
     return _write(path, f"quasivel run: {name}", "\n".join(body))
@@ -418,7 +442,7 @@ def write_paper_page(path, claims, results: dict, scenarios: dict, summaries: di
             continue
         body.append(f"<details><summary>Parameters</summary>{_parameters(sc, r)}</details>")
         mine = [c for c in claims if f"case{c.case}" == name]
-        for key, heading, fig in _run_figures(r, f"{name}-"):
+        for key, heading, fig in _run_figures(r, f"{name}-", sc):
             shown = [c for c in mine if claim_figure(c) == key]
             side = ""
             if shown:
@@ -426,7 +450,7 @@ def write_paper_page(path, claims, results: dict, scenarios: dict, summaries: di
                     ("case", "the paper says", "we measure", "holds"), [_claim_row(c, False) for c in shown],
                     cls="figure-claims")
             if key == "velocity_errors" and summaries.get(name):
-                side += f"<h3>Per-axis metrics</h3>{_summary_table(summaries[name], r.dof)}"
+                side += f"<h3>Per-axis metrics</h3>{_summary_table(summaries[name], r)}"
             body.append(f'<h3 id="{name}-{key}">{_esc(heading)}</h3><div class="row"><div class="fig">{fig}</div>'
                         f'<div class="side">{side}</div></div>')
     return _write(path, "Herman & Adamski (2017), Sec. 4, reproduced by quasivel", "\n".join(body))
@@ -464,7 +488,11 @@ def write_compare_page(path, scenario, results: dict, rows: dict) -> Path:
         n = first.dof
         cols = 2 if n == 6 else 1
         nrows = 3
-        colors = [f"hsl({(k * 360) // max(1, len(results))},65%,45%)" for k in range(len(results))]
+        labels = overlay_labels(results)
+        same = [label for label, earlier in labels.values() if earlier is not None]
+        if same:
+            body.append(f'<p class="note">{_esc("; ".join(same))}: the traces coincide to round-off '
+                        "(drawn dashed over the first).</p>")
         for key, what, names, units in (("errors", "velocity error", [f"Δ{k}" for k in first.labels],
                                          _NU_UNITS[n]), ("control", "applied force / torque", _tau_names(first),
                                                          _TAU_UNITS[n])):
@@ -476,16 +504,17 @@ def write_compare_page(path, scenario, results: dict, rows: dict) -> Path:
             for k, (ctrl, r) in enumerate(results.items()):
                 idx = _thin(len(r.t))
                 data = r.tau if key == "control" else r.error
+                label, earlier = labels[ctrl]
+                line = dict(color=color(k), width=1.3, dash="dash" if earlier else None)
                 for i in range(n):
-                    fig.add_trace(go.Scatter(x=r.t[idx], y=data[idx, i], mode="lines", name=ctrl, legendgroup=ctrl,
-                                             showlegend=i == 0, line=dict(color=colors[k], width=1.3)),
-                                  row=i % nrows + 1, col=i // nrows + 1)
+                    fig.add_trace(go.Scatter(x=r.t[idx], y=data[idx, i], mode="lines", name=label, legendgroup=ctrl,
+                                             showlegend=i == 0, line=line), row=i % nrows + 1, col=i // nrows + 1)
                     fig.update_yaxes(title_text=f"[{units[i]}]", row=i % nrows + 1, col=i // nrows + 1)
             for c in range(cols):
                 fig.update_xaxes(title_text="t [s]", row=nrows, col=c + 1)
             fig.update_layout(title=dict(text=f"{scenario.name}: {what} by controller", font=dict(size=14)))
             body.append(f'<h2 id="compare-{key}">{_esc(what.capitalize())} by controller</h2>'
-                        f'<div class="fig">{_fig_html(fig, "compare-" + key)}</div>')
+                        f'<div class="fig">{_fig_html(fig, "compare-" + key, legend="right")}</div>')
     return _write(path, f"quasivel compare: {scenario.name}", "\n".join(body))
 
 
@@ -520,7 +549,7 @@ def write_sweep_page(path, table, envelopes: dict, tables: dict, histograms, not
         body.append(f"<h2>{_esc(heading)}</h2>{markdown_table(lines)}")
     labels = list(table.labels)
     rows, cols = (2, 3) if n == 6 else (1, 3)
-    colors = [f"hsl({(k * 360) // max(1, len(table.controllers))},65%,45%)" for k in range(len(table.controllers))]
+    colors = [color(k) for k in range(len(table.controllers))]
     body.append('<h2 id="envelopes">Error envelopes</h2>')
     if envelopes:
         fig = _figure(rows, [f"Δ{labels[i]} [{_NU_UNITS[n][i]}]" for i in range(n)], 320 * rows, cols=cols,

@@ -1,8 +1,10 @@
 """Figures in the style of Herman & Adamski (2017), Figs. 3-9, from a Result only.
 
 Each figure has two panels, a) linear and b) angular quantities (the errors a third, c) |error| on a
-log scale), quantity names and units on the axes, legends beside the axes, and the case and the
-paper's figure number in the title; PNG at 300 dpi and a vector PDF of each:
+log scale), quantity names and units on the axes, legends beside the axes, the case in the title and,
+for the paper's Cases 1-3 only (:func:`quasivel.io.style.paper_case`), the paper's figure number and
+the claims' t = 30 s dashed; colours from :data:`quasivel.io.style.PALETTE`, as in ``report.html``;
+PNG at 300 dpi and a vector PDF of each:
 ``desired_velocities.png`` (Fig. 3), ``velocity_errors.png`` (Figs. 4, 6, 8) and
 ``control.png`` (Figs. 5, 7, 9); ``quasi_velocity_energy.png`` shows the kinetic energy
 ``K_i = 1/2 N_i xi_i^2`` carried by each quasi-velocity (Sec. 3.3 point 2); with thruster
@@ -16,6 +18,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
+from .style import CLAIM_TIME, PAPER_FIGURES, color, overlay_labels, paper_case, paper_figure
 
 __all__ = ["plot_desired", "plot_errors", "plot_control", "plot_quasi_velocity_energy", "plot_thrust",
            "save_figures", "DPI", "PAPER_FIGURES", "MAX_POINTS"]
@@ -39,20 +43,14 @@ MAX_POINTS = 4000
 #: Resolution of the PNG files; every figure is also written as a vector PDF.
 DPI = 300
 
-#: The paper's figure for (scenario, figure): Fig. 3 is the desired velocity of all cases.
-PAPER_FIGURES = {("case1", "velocity_errors"): 4, ("case1", "control"): 5, ("case2", "velocity_errors"): 6,
-                 ("case2", "control"): 7, ("case3", "velocity_errors"): 8, ("case3", "control"): 9}
-for _c in ("case1", "case2", "case3"):
-    PAPER_FIGURES[(_c, "desired_velocities")] = 3
-
-
 def _suptitle(fig, result, key: str, description: str | None):
-    """The case (description when given) and, for a paper case, the paper's figure number it corresponds to."""
+    """The case (description when given) and, for a paper case only, the paper's figure number it corresponds to
+    (:func:`quasivel.io.style.paper_figure`; :data:`PAPER_FIGURES` is re-exported from there)."""
     md = result.metadata
     scen = md.get("scenario") or md.get("vehicle", "")
-    number = PAPER_FIGURES.get((scen, key))
+    number = paper_figure(md, key)
     head = f"{scen}: {description}" if description else str(scen)
-    tail = f"{md.get('controller', '')}, dt = {md.get('dt')} s" + (f"; cf. Fig. {number} of the paper" if number else "")
+    tail = f"{md.get('controller', '')}, dt = {md.get('dt')} s" + (f"; Fig. {number} of the paper" if number else "")
     fig.suptitle(f"{head}\n{tail}", fontsize=9.5)
 
 
@@ -72,7 +70,7 @@ def _two_panels(result, data, names, units, quantity, key, description=None, log
     fig.subplots_adjust(left=0.12, right=0.82, top=0.9, bottom=0.08, hspace=0.3)
     for ax, idx, tag, what in zip(axes, (lin, ang), ("a)", "b)"), ("linear", "angular")):
         for i in idx:
-            ax.plot(t, data[:, i], label=names[i], lw=1.2, color=f"C{i}")
+            ax.plot(t, data[:, i], label=names[i], lw=1.2, color=color(i))
         ax.set_ylabel(f"{', '.join(names[i] for i in idx)} [{units[idx[0]]}]")
         ax.grid(True, alpha=0.3)
         _legend_outside(ax)
@@ -81,14 +79,16 @@ def _two_panels(result, data, names, units, quantity, key, description=None, log
         ax = axes[2]
         mag = np.abs(data)
         for i in range(result.dof):
-            ax.semilogy(t, np.where(mag[:, i] > 0, mag[:, i], np.nan), lw=0.9, color=f"C{i}",
+            ax.semilogy(t, np.where(mag[:, i] > 0, mag[:, i], np.nan), lw=0.9, color=color(i),
                         label=f"|{names[i]}| [{units[i]}]")
-        ax.axvline(30.0, color="k", lw=0.6, ls="--")
+        paper_run = paper_case(result.metadata) is not None
+        if paper_run:  # the claims of Sec. 4 speak of the errors after t = 30 s
+            ax.axvline(CLAIM_TIME, color="k", lw=0.6, ls="--")
         ax.set_ylabel("|error| [m/s], [rad/s]")
         ax.grid(True, which="major", alpha=0.3)
         _legend_outside(ax)
-        ax.set_title("c) |velocity error| of every axis, log scale (dashed: t = 30 s of the claims)", loc="left",
-                     fontsize=10)
+        ax.set_title("c) |velocity error| of every axis, log scale"
+                     + (f" (dashed: t = {CLAIM_TIME:g} s of the claims)" if paper_run else ""), loc="left", fontsize=10)
     axes[-1].set_xlabel("time t [s]")
     _suptitle(fig, result, key, description)
     return fig
@@ -172,7 +172,7 @@ def plot_thrust(result, description=None):
             ax.set_visible(False)
             continue
         d = info[i]
-        ax.plot(t, f[:, i], lw=1.1, color=f"C{i % 10}", label=f"f{i + 1}")
+        ax.plot(t, f[:, i], lw=1.1, color=color(i), label=f"f{i + 1}")
         for b in (d["f_min"], d["f_max"]):
             if b is not None:
                 ax.axhline(b, color="k", lw=0.8, ls="--")
@@ -211,7 +211,7 @@ def plot_quasi_velocity_energy(result, description=None):
     fig.subplots_adjust(left=0.11, right=0.8, top=0.91, bottom=0.07, hspace=0.3)
     for ax, idx, tag, what in zip(axes, (lin, ang), ("a)", "b)"), ("linear", "angular")):
         for i in idx:
-            ax.plot(t, K[:, i], label=f"K{i + 1} (ξ_{result.labels[i]})", lw=1.2)
+            ax.plot(t, K[:, i], label=f"K{i + 1} (ξ_{result.labels[i]})", lw=1.2, color=color(i))
         _legend_outside(ax)
         ax.set_title(f"{tag} K_i = ½ N_i ξ_i², quasi-velocities of the {what} axes", loc="left", fontsize=10)
     axes[2].plot(t, K.sum(axis=1), color="k", lw=1.2, label="Σ K_i")
@@ -258,36 +258,69 @@ def save_figures(result, out_dir, description=None) -> list[Path]:
 
 
 def plot_comparison(results: dict, quantity: str = "error"):
-    """Overlay of several controllers: one panel per axis of the velocity error (or applied tau)."""
+    """Overlay of several controllers: one panel per axis of the velocity error (or applied tau).
+
+    Each controller keeps its colour of :data:`quasivel.io.style.PALETTE` in both figures and in
+    ``report.html``; the legend stands right of the panels (it covers no data), and a run whose traces
+    equal an earlier run's is drawn dashed over it and labelled so
+    (:func:`quasivel.io.style.overlay_labels`: "slotine_li = gvc here: Upsilon = I").
+
+    Parameters
+    ----------
+    results : dict of str to Result
+        The runs, by controller, in drawing order (:func:`quasivel.studies.compare.compare`).
+    quantity : {"error", "tau"}
+        The velocity error ``nu_d - nu`` or the applied forces and torques.
+    """
     first = next(iter(results.values()))
     n = first.dof
-    rows = 3 if n == 6 else 3
-    cols = 2 if n == 6 else 1
-    fig = Figure(figsize=(10.0 if n == 6 else 6.5, 7.5))
+    rows, cols = 3, (2 if n == 6 else 1)
+    height = 7.8
+    fig = Figure(figsize=(11.0 if n == 6 else 7.0, height))
     FigureCanvasAgg(fig)
-    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True)).T.ravel()
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, squeeze=False)).T.ravel()
     names = _tau_names(first) if quantity == "tau" else [f"Δ{k}" for k in first.labels]
     units = (_TAU_UNITS if quantity == "tau" else _NU_UNITS)[n]
-    for name, r in results.items():
+    labels = overlay_labels(results)
+    for k, (name, r) in enumerate(results.items()):
         step = max(1, len(r.t) // MAX_POINTS)
         data = r.tau if quantity == "tau" else r.error
+        label, earlier = labels[name]
         for i in range(n):
-            axes[i].plot(r.t[::step], data[::step, i], lw=1.1, label=name)
+            axes[i].plot(r.t[::step], data[::step, i], lw=1.1, label=label, color=color(k),
+                         ls="--" if earlier else "-")
     for i in range(n):
         axes[i].set_title(names[i], loc="left", fontsize=10)
         axes[i].set_ylabel(f"{names[i]} [{units[i]}]")
         axes[i].grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8, loc="upper right")
     for ax in axes[rows - 1 :: rows]:
         ax.set_xlabel("time t [s]")
     fig.suptitle(f"{first.metadata.get('scenario', '')}: "
-                 f"{'applied forces / torques' if quantity == 'tau' else 'velocity errors'} by controller", fontsize=10)
-    fig.subplots_adjust(left=0.08, right=0.98, top=0.92, bottom=0.07, hspace=0.35, wspace=0.2)
+                 f"{'applied forces / torques' if quantity == 'tau' else 'velocity errors'} by controller",
+                 fontsize=10, y=1 - 0.12 / height, va="top")
+    # the title's line, then 0.45 in before the panels' titles; the legend right of the top-right panel, in a
+    # margin as wide as it is (measured once drawn), so the panels keep their width whatever the labels
+    left, panels = 0.85, (8.6 if n == 6 else 5.2)  # in
+    fig.subplots_adjust(top=1 - 0.75 / height, bottom=0.07, hspace=0.4, wspace=0.35)
+    _legend_outside(axes[rows * (cols - 1)])
+    fig.canvas.draw()
+    legend_w = axes[rows * (cols - 1)].get_legend().get_window_extent().width / fig.dpi
+    width = left + panels + 0.1 * panels / cols + legend_w + 0.2
+    fig.set_size_inches(width, height)
+    fig.subplots_adjust(left=left / width, right=(left + panels) / width)
     return fig
 
 
 def save_comparison(results: dict, out_dir) -> list[Path]:
-    """``compare_errors.png`` and ``compare_control.png`` (:data:`DPI` dpi) and their PDFs in ``out_dir``."""
+    """``compare_errors.png`` and ``compare_control.png`` (:data:`DPI` dpi) and their PDFs in ``out_dir``.
+
+    Parameters
+    ----------
+    results : dict of str to Result
+        The runs, by controller (:func:`plot_comparison`).
+    out_dir : str or Path
+        The folder (it exists).
+    """
     out = Path(out_dir)
     paths = []
     for name, q in (("compare_errors", "error"), ("compare_control", "tau")):

@@ -16,14 +16,12 @@ import numpy as np
 from ..sim import metrics
 from ..errors import SimulationError
 from .plots import save_figures
+from .style import PAPER_CASES
 from ..sim.scenarios import Scenario, load_scenario
 from ..sim.simulate import Result
 
 __all__ = ["write_run", "paper", "Claim", "PaperReport", "CaseFailure", "evaluate_claims", "THRESHOLDS",
            "PAPER_CASES", "PAPER_CSV_PERIOD", "every_kth_sample"]
-
-#: The built-in scenarios of the paper's Sec. 4, in order.
-PAPER_CASES = ("case1", "case2", "case3")
 
 #: Sampling period (s) of the CSVs written by :func:`paper` unless ``log_every`` is given:
 #: 10 ms, every 10th step at the paper's 1 ms (the claims are checked on every step).
