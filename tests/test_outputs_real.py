@@ -532,3 +532,28 @@ def test_overlay_labels_detect_coinciding_traces_numerically():
     case3 = load_scenario("case3")
     results, _ = qcompare.compare(case3, ["gvc", "slotine_li"], dt=0.02, t_final=1.0)
     assert overlay_labels(results) == {"gvc": ("gvc", None), "slotine_li": ("slotine_li", None)}  # Upsilon != I
+
+
+def test_parameter_rows_of_the_other_feature_values():
+    """The Gauss–Markov current with its parameters and seed, feed-forward, biases, a delay, quaternion attitude,
+    and a command clipped by tau_max, from the metadata the simulator writes."""
+    from quasivel.io.describe import parameter_rows
+
+    r = _result(K=5, dof=6, thrust=False)
+    md = {**r.metadata, "tau_max": [100.0] * 6, "control_period": 0.05, "controller_integrator": "discrete",
+          "attitude": "quaternion", "current_feedforward": True,
+          "environment": {"velocity": [0.0, 0.5, 0.1], "mu": 0.01, "sigma": 0.02, "mu_direction": 0.03,
+                          "sigma_direction": 0.04, "period": 2.0, "seed": 7, "speed_min": 0.1, "speed_max": 1.0},
+          "sensors": {"noise_eta": [0.0] * 6, "noise_nu": [0.0] * 6, "bias_eta": [0.0] * 6,
+                      "bias_nu": [0.01, 0, 0, 0, 0, 0], "delay": 0.2, "seed": 4}}
+    rows = dict(parameter_rows(dataclasses.replace(r, metadata=md)))
+    cur = rows["current"]
+    assert cur.startswith("Gauss–Markov") and "towards 90 deg" in cur and "0.1 m/s down" in cur
+    for words in ("mu = 0.01 1/s", "sigma = 0.02 m/s/√s", "within [0.1, 1] m/s", "mu = 0.03 1/s",
+                  "sigma = 0.04 rad/√s", "every 2 s", "seed 7"):
+        assert words in cur, words
+    assert rows["current feed-forward"].startswith("on")
+    assert rows["sensors"] == "bias ν = [0.01, 0, 0, 0, 0, 0] (m/s, rad/s); delay 0.2 s; read every 0.05 s; seed 4"
+    assert rows["attitude"].startswith("quaternion")
+    assert rows["limits on τ"] == "the command is clipped to ±tau_max = [100, 100, 100, 100, 100, 100] (N, N m)"
+    assert rows["allocation"].startswith("none")
