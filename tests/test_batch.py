@@ -157,7 +157,7 @@ def test_batch_engine_choice_is_checked(monkeypatch):
     """engine='soa' where the vectorized kernel does not apply, or an unknown engine, is a one-line error."""
     sc = qv.load_scenario("bluerov2_current")
     sc.options["current_feedforward"] = True  # the one real-vehicle option the vectorized kernel lacks
-    with pytest.raises(ConfigError, match="vectorized batch kernel covers"):
+    with pytest.raises(ConfigError, match="vectorized batch engine .* does not carry current feed-forward"):
         qv.simulate_batch(sc, [sc.plant], t_final=0.1, engine="soa")
     with pytest.raises(ConfigError, match="must be one of auto, soa, scalar"):
         qv.simulate_batch(sc, [sc.plant], t_final=0.1, engine="gpu")

@@ -443,7 +443,7 @@ def test_cli(tmp_path):
     _one_line_error(CliRunner().invoke(main, ["fmu", str(tmp_path / "none.toml"), "--part", "plant",
                                               "--out", str(tmp_path / "p.fmu")]), "none.toml")
     for name, words in (("case3_vertical", ("case3_vertical.toml", "vertical plane")),
-                        ("bluerov2_current", ("bluerov2_current.toml", "do not model", "environment"))):
+                        ("bluerov2_current", ("bluerov2_current.toml", "does not carry", "a current"))):
         if name in qv.builtin_scenarios():
             _one_line_error(CliRunner().invoke(main, ["fmu", name, "--part", "plant", "--out",
                                                       str(tmp_path / "p.fmu")]), *words)
@@ -451,7 +451,10 @@ def test_cli(tmp_path):
 
 
 def test_features_not_in_the_c_are_refused(scenarios, tmp_path):
-    sc = dataclasses.replace(scenarios["case3"], options={**scenarios["case3"].options, "sensors": object()})
-    with pytest.raises(qv.QuasivelError, match="do not model sensors"):
+    from quasivel.model.sensors import Sensors
+
+    noisy = Sensors(noise_eta=[0.01] * 6, noise_nu=[0.01] * 6, seed=1)
+    sc = dataclasses.replace(scenarios["case3"], options={**scenarios["case3"].options, "sensors": noisy})
+    with pytest.raises(qv.QuasivelError, match="the plant FMU does not carry sensor noise"):
         build_fmu(sc, "plant", tmp_path / "p.fmu")
     assert not (tmp_path / "p.fmu").exists()

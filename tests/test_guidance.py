@@ -318,8 +318,8 @@ def test_a_trajectory_file(tmp_path):
 
 @pytest.mark.parametrize("args, path", [
     (["codegen", "rexrov_square", "--out", "{tmp}/c"], "quasivel codegen"),
-    (["fmu", "bluerov2_station_keeping", "--part", "controller", "--out", "{tmp}/c.fmu"], "the FMUs"),
-    (["sweep", "bluerov2_lawnmower", "--samples", "2", "--seed", "1", "--out", "{tmp}/s.sqlite"], "the batch engine"),
+    (["fmu", "bluerov2_station_keeping", "--part", "controller", "--out", "{tmp}/c.fmu"], "the controller FMU"),
+    (["sweep", "bluerov2_lawnmower", "--samples", "2", "--seed", "1", "--out", "{tmp}/s.sqlite"], "quasivel sweep"),
     (["robust-bound", "bluerov2_station_keeping", "--out", "{tmp}/r.toml"], "quasivel robust"),
 ])
 def test_paths_without_guidance_refuse_in_one_line(tmp_path, args, path):
@@ -330,15 +330,16 @@ def test_paths_without_guidance_refuse_in_one_line(tmp_path, args, path):
     res = CliRunner().invoke(main, [a.format(tmp=tmp_path) for a in args])
     assert res.exit_code != 0
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and path in lines[0] and "pose reference" in lines[0] and "reference.type" in lines[0], \
-        res.output
+    assert len(lines) == 1 and path in lines[0] and "pose reference" in lines[0], res.output
+    # the key named is the first feature refused: the FMU also refuses the station keeping's thrusters
+    assert ("reference.type" if path != "the controller FMU" else "actuators") in lines[0], res.output
 
 
 def test_real_time_law_and_batch_refuse_a_pose_reference():
     sc = qv.load_scenario("bluerov2_station_keeping")
-    with pytest.raises(ConfigError, match="RealTimeLaw.from_scenario .*cannot run a pose reference"):
+    with pytest.raises(ConfigError, match="RealTimeLaw does not carry a pose reference"):
         qv.RealTimeLaw.from_scenario(sc)
-    with pytest.raises(ConfigError, match="the batch engine .*cannot run a pose reference"):
+    with pytest.raises(ConfigError, match="the scalar batch engine .*does not carry a pose reference"):
         qv.simulate_batch(sc, [sc.plant, sc.plant])
 
 

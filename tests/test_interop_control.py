@@ -123,7 +123,7 @@ def test_bad_input_is_one_line():
         assert "\n" not in str(exc.value) and type(bad).__name__ in str(exc.value)
     sc = qv.load_scenario("case3")
     pid = dataclasses.replace(sc, controller=sc.controller_for("pid"))
-    with pytest.raises(qv.ConfigError, match="PID") as exc:
+    with pytest.raises(qv.ConfigError, match="python-control .* does not carry the law pid") as exc:
         to_iosystem(pid)
     assert "\n" not in str(exc.value)
 

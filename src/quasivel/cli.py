@@ -309,6 +309,14 @@ def scenarios():
         click.echo(f"{name:{width}s}  {load_scenario(name).description}")
 
 
+@main.command()
+def features():
+    """Print which feature each path carries (the table of docs/features.md)."""
+    from .features import matrix_markdown
+
+    click.echo(matrix_markdown(), nl=False)
+
+
 # Commands defined in their own modules, registered lazily: the module is imported only when its
 # command runs, so `quasivel --help` stays fast (tests/test_cli_startup.py: no NumPy, Numba or
 # Matplotlib). Register a new one the same way: name, ".module:attribute", its --help's first line.

@@ -177,8 +177,11 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     from .checks import check_controller, dissipation_bounds
     from ..guidance.references import refuse_pose
 
-    refuse_pose(scenario.reference, "quasivel codegen", scenario.source)
+    from .. import features
+
     ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
+    features.check("c_code", scenario, ctrl)
+    refuse_pose(scenario.reference, "quasivel codegen", scenario.source)
     n = int(ctrl.model.dof)
     if getattr(ctrl.model, "plane", None) == "vertical":
         raise ConfigError(f"vehicle '{ctrl.model.name}' moves in the vertical plane; the C law is generated for "

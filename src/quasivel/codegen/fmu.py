@@ -74,7 +74,14 @@ _BLOCKS = {
 
 _WHAT = {"eta": "{d} {s} (eta, NED frame)", "nu": "{d} {s} (nu, body frame)", "tau": "{d} {s} (tau, body frame)",
          "eta0": "initial {d} {s}", "nu0": "initial {d} {s}", "nu_d": "desired {d} {s}",
-         "nu_d_dot": "derivative of the desired {d} {s}"}
+         "nu_d_dot": "derivative of the desired {d} {s}",
+         "f": "thrust command of thruster {s} (the allocation's f_cmd)",
+         "thrust": "thrust delivered by thruster {s} over the last RK4 step (after its lag, rate limit and bounds)"}
+
+#: With thrusters (k > 0): the blocks of k variables, and where they go in each part's table.
+_THRUST_BLOCKS = {"plant": ("tau", [("f", "input"), ("thrust", "output")]),
+                  "controller": ("tau", [("tau", "output"), ("f", "output")]),
+                  "closed-loop": ("tau", [("tau", "output"), ("f", "output"), ("thrust", "output")])}
 
 
 @dataclass(frozen=True)
@@ -140,7 +147,7 @@ class Fmu:
     variables: tuple
 
 
-def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=()) -> list[FmuVariable]:
+def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=()) -> list[FmuVariable]:
     """The variable table of ``part`` for ``n`` degrees of freedom.
 
     Parameters
@@ -153,11 +160,27 @@ def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=()) -> list[FmuV
     gains : sequence of (name, values, description), optional
         The law's tunable gains (:attr:`quasivel.codegen.c_law.CLaw.gains`): parameters of the
         controller and the closed loop, after the other variables.
+    thrusters : sequence of str, optional
+        The names of the thrusters the scenario allocates to, in order (none: tau is the plant's
+        input). With k of them the plant's inputs are ``f_1..f_k`` (the thrust commands, N) in
+        place of tau, and it outputs the delivered thrust ``thrust_1..thrust_k``; the controller
+        outputs the allocated commands ``f_*`` after tau; the closed loop both.
     """
     starts = {"eta0": list(eta0) if eta0 is not None else [0.0] * n,
               "nu0": list(nu0) if nu0 is not None else [0.0] * n}
+    blocks = list(_BLOCKS[_part(part)])
+    if thrusters:
+        at, instead = _THRUST_BLOCKS[part]
+        i = [b for b, _ in blocks].index(at)
+        blocks[i:i + 1] = instead
     out = []
-    for block, causality in _BLOCKS[_part(part)]:
+    for block, causality in blocks:
+        if block in ("f", "thrust"):
+            for j, name in enumerate(thrusters):
+                out.append(FmuVariable(name=f"{block}_{j + 1}", vr=len(out), block=block, causality=causality,
+                                       start=0.0 if causality == "input" else None, unit="N",
+                                       description=_WHAT[block].format(s=f"{j + 1} ({name})")))
+            continue
         base = "tau" if block == "tau" else ("eta" if block.startswith("eta") else "nu")
         for i, (sym, what, unit) in enumerate(_AXES[n][base]):
             if block == "nu_d_dot":
@@ -199,7 +222,7 @@ def _dependencies(part: str, n: int, variables: list[FmuVariable]) -> tuple[dict
     for v in variables:
         if v.causality != "output":
             continue
-        if part == "controller":  # direct feedthrough: tau depends on nu, nu_d, nu_d_dot and g(eta)'s angles
+        if part == "controller":  # direct feedthrough: tau and f depend on nu, nu_d, nu_d_dot and g(eta)'s angles
             eta = [4, 5] if n == 6 else []
             deps = [index[f"eta_{i}"] for i in eta] + [index[f"{b}_{i + 1}"] for b in ("nu", "nu_d", "nu_d_dot")
                                                        for i in range(n)]
@@ -210,7 +233,7 @@ def _dependencies(part: str, n: int, variables: list[FmuVariable]) -> tuple[dict
         i = v.name.rsplit("_", 1)[1]
         if v.block in ("eta", "nu"):
             initial[v.name] = [index[f"{v.block}0_{i}"]]
-        elif v.block == "tau":  # the closed loop's first force: the law at the initial state
+        elif v.block in ("tau", "f"):  # the closed loop's first force: the law at the initial state
             initial[v.name] = sorted([index[f"{b}0_{k + 1}"] for b in ("eta", "nu") for k in range(n)] + gains)
         else:
             initial[v.name] = []
@@ -221,7 +244,7 @@ def _xml(part: str, scenario, ident: str, guid: str, n: int, variables, step: fl
     from .. import __version__
 
     outputs, initial = _dependencies(part, n, variables)
-    t_final = float(scenario.options.get("t_final") or 60.0)
+    t_final = _t_final(scenario)
     stop = min(t_final, 1000 * step) if part == "controller" else t_final
     variable_step = "false" if part == "controller" else "true"
     desc = f"{part} of scenario {scenario.name} (quasivel): {scenario.description or scenario.name}"
@@ -281,24 +304,56 @@ def _compiler() -> str:
     return cc
 
 
+def _thrusters(scenario) -> tuple:
+    """The names of the thrusters the scenario allocates to (none without ``[actuators] allocation``)."""
+    act = scenario.options.get("actuators")
+    if act is None or not getattr(act, "allocation", False):
+        return ()
+    return tuple(getattr(th, "name", f"T{j + 1}") for j, th in enumerate(getattr(scenario.plant, "thrusters", ())))
+
+
+def _t_final(scenario) -> float:
+    return float(scenario.options.get("t_final") or 60.0)
+
+
 def _sources(scenario, part: str, controller: str | None):
-    """The generated C files ``{name: text}`` of ``part``, dt, the control period and the law (None for the plant)."""
+    """The generated C files ``{name: text}`` of ``part``, dt, the control period, the law (None for the
+    plant) and the ``#define`` lines of the features (thrusters, sensors)."""
+    from .c_current import c_current
     from .c_law import c_law, control_period
     from .c_plant import c_plant, plant_step
     from .c_reference import c_reference
+    from .c_sensors import c_sensors
+    from .c_thrusters import c_thrusters
 
     dt, period = plant_step(scenario), control_period(scenario)
     files, law = {}, None
+    thrusters = _thrusters(scenario)
+    env = scenario.options.get("environment")
+    sensors = scenario.options.get("sensors") if part == "closed-loop" else None
+    defines = {"QV_NTHR": str(len(thrusters)), "QV_SENSORS": str(int(sensors is not None))}
     if part != "controller":
-        plant = c_plant(scenario.plant, dt)
+        plant = c_plant(scenario.plant, dt, current=env is not None)
         files.update({"qv_plant.h": plant.header, "qv_plant.c": plant.source})
+        if env is not None:
+            cur = c_current(env, _t_final(scenario))
+            files.update({"qv_current.h": cur.header, "qv_current.c": cur.source})
+        if thrusters:
+            thr = c_thrusters(scenario.plant, scenario.options["actuators"], dt)
+            files.update({"qv_thrusters.h": thr.header, "qv_thrusters.c": thr.source})
     if part != "plant":
         law = c_law(scenario, controller, tunable=True)
         files.update({"qv_law.h": law.header, "qv_law.c": law.source})
+        if law.k != len(thrusters):
+            raise ConfigError(f"the law allocates to {law.k} thrusters, the plant has {len(thrusters)}")
     if part == "closed-loop":
         ref = c_reference(scenario.reference)
         files.update({"qv_reference.h": ref.header, "qv_reference.c": ref.source})
-    return files, dt, period, law
+        if sensors is not None:
+            hold = round(period / dt)
+            sen = c_sensors(sensors, int(scenario.plant.dof), dt, hold, _t_final(scenario))
+            files.update({"qv_sensors.h": sen.header, "qv_sensors.c": sen.source})
+    return files, dt, period, law, thrusters, defines
 
 
 def parameter_rules(variables, law=None) -> list:
@@ -322,12 +377,16 @@ def parameter_rules(variables, law=None) -> list:
     return out
 
 
-#: Scenario options the FMUs reproduce; an option of a real vehicle's table (a current, thrusters,
-#: sensors, quaternion attitude) is not in the generated C, so a scenario that sets one is refused.
-_OPTIONS = {"t_final", "dt", "control_period", "log_every", "eta0", "nu0", "z0", "integrator"}
+#: Scenario options the FMUs reproduce, and those of the features :mod:`quasivel.features` checks
+#: (a current, thrusters, sensors, quaternion attitude, current feed-forward); any other is refused.
+_OPTIONS = {"t_final", "dt", "control_period", "log_every", "eta0", "nu0", "z0", "integrator", "environment",
+            "actuators", "sensors", "attitude", "current_feedforward"}
 
 
-def _check_features(scenario) -> None:
+def _check_features(scenario, part: str, controller: str | None = None) -> None:
+    from .. import features
+
+    features.check("fmu_" + part.replace("-", "_"), scenario, controller)
     refuse_pose(scenario.reference, "the FMUs", scenario.source or f"scenario {scenario.name}")
     extra = sorted(k for k, v in scenario.options.items() if k not in _OPTIONS and v not in (None, False, "euler"))
     if extra:
@@ -373,9 +432,9 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
         raise ConfigError(f"{out} is a folder: give a file name such as {out / 'plant.fmu'}", source="--out")
     if not (sys.platform.startswith("linux") and sys.maxsize > 2 ** 32):
         raise QuasivelError(f"FMUs are built for linux64 only; this is {sys.platform}")
-    _check_features(scenario)
+    _check_features(scenario, part, controller)
     try:
-        files, dt, period, law = _sources(scenario, part, controller)
+        files, dt, period, law, thrusters, features = _sources(scenario, part, controller)
     except ConfigError as exc:  # name the scenario's file
         raise exc.located(scenario.source) from None
     gains = () if law is None else law.gains
@@ -384,7 +443,7 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
         raise ConfigError(f"the control period {period:g} s is not a whole multiple of dt = {dt:g} s",
                           source=scenario.source, key="control_period")
     n = int(scenario.plant.dof)
-    variables = fmu_variables(part, n, scenario.options.get("eta0"), scenario.options.get("nu0"), gains)
+    variables = fmu_variables(part, n, scenario.options.get("eta0"), scenario.options.get("nu0"), gains, thrusters)
     rules = parameter_rules(variables, law)
     for v, r in zip(variables, rules):  # the start values pass the rules fmi2SetReal applies
         why = None if r is None else r.refusal(v.start, v.name)
@@ -400,6 +459,7 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
     rule = {"plant": '"a whole multiple of the plant\'s RK4 step dt"', "controller": '"the control period QV_PERIOD"',
             "closed-loop": '"a whole multiple of the control period QV_PERIOD"'}[part]
     defines = {f"QV_VR_{b.upper()}": str(vr) for b, vr in sorted(first.items())}
+    defines.update(features)
     defines.update({"QV_UNIT": "QVP_DT" if part == "plant" else "QV_PERIOD", "QV_STEP_RULE": rule,
                     "QV_HOLD": str(hold), "QV_NGAINS": str(sum(v.block == "gain" for v in variables))})
     if dissipation is not None:

@@ -116,11 +116,13 @@ class RealTimeLaw:
         -------
         RealTimeLaw
         """
+        from .. import features
         from ..guidance.references import refuse_pose
 
+        ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
+        features.check("realtime", scenario, ctrl)
         refuse_pose(scenario.reference, "RealTimeLaw.from_scenario (the velocity law alone; "
                     "quasivel.ros2.law_loop.LawLoop runs the outer loop before it)", scenario.source)
-        ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
         return cls(ctrl, period=scenario.control_period)
 
     @property

@@ -142,6 +142,9 @@ def closed_loop_iosystem(scenario, name: str | None = None):
         The system's name; default the scenario's.
     """
     control = _control()
+    from .. import features
+
+    features.check("python_control", scenario)
     plant, law = scenario.plant, scenario.controller
     _check_law(law)
     n = plant.dof

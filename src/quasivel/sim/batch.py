@@ -18,6 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from . import _kernel, _kernel_soa, _structures
+from .. import features
 from ..control.base import LawController
 from ..guidance.references import refuse_pose
 from ..errors import ConfigError
@@ -112,8 +113,12 @@ def _stack(kind, structures, what):
 ENGINES = ("auto", "soa", "scalar")
 
 
-def _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags) -> bool:
-    """Whether the batch runs on the vectorized kernel: ``engine`` (else ``$QUASIVEL_BATCH_ENGINE``, else auto)."""
+def _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags, active=()) -> bool:
+    """Whether the batch runs on the vectorized kernel: ``engine`` (else ``$QUASIVEL_BATCH_ENGINE``, else auto).
+
+    ``active``: the scenario's features (:func:`quasivel.features.active`); with ``engine="soa"``, the
+    first the vectorized kernel does not carry is named in the refusal.
+    """
     source = "engine"
     if engine is None:
         engine, source = os.environ.get("QUASIVEL_BATCH_ENGINE", "auto").strip().lower() or "auto", \
@@ -124,6 +129,10 @@ def _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags) -> bool:
         return False
     supported = _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, flags)
     if engine == "soa" and not supported:
+        missing = [f for f in active if features.cell("batch_vectorized", f) == "no"]
+        if missing:
+            raise ConfigError(f"{features.PATHS['batch_vectorized']} does not carry {features.FEATURES[missing[0]][0]}"
+                              " (docs/features.md); use engine='scalar' or 'auto'", key=source)
         raise ConfigError("the vectorized batch kernel covers the law (28) in 3 DOF or 6 DOF with Euler angles, "
                           "a current, sensors and at most 16 thrusters in 6 DOF only, no damping terms and no "
                           "current feed-forward; use engine='scalar' or 'auto'", key=source)
@@ -197,6 +206,10 @@ def pack_batch(
             raise ConfigError("simulate_batch needs a scenario or controllers")
         controllers = [scenario.controller] * len(plants)
     reference = reference if reference is not None else scenario.reference
+    active = ()
+    if scenario is not None:
+        features.check("batch_scalar", scenario, controllers[0])
+        active = features.active(scenario, controllers[0])
     refuse_pose(reference, "the batch engine (simulate_batch; quasivel sweep, tune and certificate run on it)",
                 getattr(scenario, "source", None))
     if len(plants) != len(controllers):
@@ -244,7 +257,7 @@ def pack_batch(
                        np.zeros((B, _kernel.metrics_size(n))), np.zeros(B, dtype=np.int64),
                        np.zeros(B, dtype=np.int64), LIM, np.zeros((B, 2)), v, plane,
                        {"n_runs": B, "dt": opts["dt"], "t_final": opts["t_final"], "control_period": hold * opts["dt"],
-                        "scenario": getattr(scenario, "name", None)})
+                        "scenario": getattr(scenario, "name", None), "features": list(active)})
 
 
 def run_packed(pb: PackedBatch, engine: str | None = None, chunk: int = 16) -> bool:
@@ -260,7 +273,7 @@ def run_packed(pb: PackedBatch, engine: str | None = None, chunk: int = 16) -> b
         Runs per parallel work item of the scalar engine.
     """
     X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, LIM, INFO, v = pb[:19]
-    vectorized = _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags)
+    vectorized = _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags, pb.meta.get("features", ()))
     with _KERNEL_LOCK:
         if vectorized:
             _kernel_soa.run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status,
@@ -337,6 +350,8 @@ def simulate_batch(
         horizon (more than :data:`~quasivel.sim.simulate.MAX_STEPS` steps included), an initial pitch
         at the singularity. A run that diverges is not an error: its ``status`` says so.
     """
+    if scenario is not None and (engine or "").strip().lower() == "soa":
+        features.check("batch_vectorized", scenario, None if controllers is None else controllers[0])
     pb = pack_batch(scenario, plants, controllers=controllers, reference=reference, t_final=t_final, dt=dt,
                     control_period=control_period, nu0=nu0, eta0=eta0, environments=environments, sensors=sensors)
     vectorized = run_packed(pb, engine, chunk)

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import features
 from ..errors import ConfigError
 
 __all__ = ["DEFAULT_TOLERANCE", "COMPARED_METRICS", "Failure", "Verdict", "Comparison", "check_convergence",
@@ -395,6 +396,7 @@ def run_certificate(scenario, samples: int, seed: int, out_dir, *, dt=None, t_fi
     from .sweep_results import read_sweep
 
     sc = load_scenario(scenario)
+    features.check("certificate", sc)
     beta = sc.controller.beta
     if beta is None or not np.any(beta > 0):
         raise ConfigError("the scenario has no beta of (37) in [controller]; write one with "

@@ -42,6 +42,7 @@ import numpy as np
 
 from . import sweep_store as store
 from ..sim.batch import simulate_batch
+from .. import features
 from ..control import LawController
 from ..errors import ConfigError, GainError, QuasivelError
 from ..sim.scenarios import Scenario, load_scenario
@@ -466,6 +467,8 @@ def run_sweep(
     _steps(t_final, dt, scenario.options.get("control_period"), 1)
     names = _controller_names(controllers, scenario)
     laws = tuple(sweep_controller(n, scenario) for n in names)
+    for law in laws:
+        features.check("sweep", scenario, law)
     from .. import __version__
 
     path = Path(out_path)

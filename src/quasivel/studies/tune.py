@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import features
 from .. import _config
 from ..sim.batch import simulate_batch
 from ..control import gain_names
@@ -243,6 +244,7 @@ def _settings(scenario, controller, robust, seed, dt, t_final, quantile, sampler
     sc, arg = _load(scenario)
     name = controller if controller is not None else sc.controller.name
     law = law_class(name)
+    features.check("tune", sc, name)
     robust, seed = _count(robust, "robust", 0), _count(seed, "seed", 0)
     dt = _positive(sc.options["dt"] if dt is None else dt, "dt")
     t_final = _positive(sc.options["t_final"] if t_final is None else t_final, "t_final")
