@@ -443,7 +443,8 @@ def test_cli(tmp_path):
     _one_line_error(CliRunner().invoke(main, ["fmu", str(tmp_path / "none.toml"), "--part", "plant",
                                               "--out", str(tmp_path / "p.fmu")]), "none.toml")
     for name, words in (("case3_vertical", ("case3_vertical.toml", "vertical plane")),
-                        ("bluerov2_current", ("bluerov2_current.toml", "does not carry", "a current"))):
+                        ("bluerov2_station_keeping", ("bluerov2_station_keeping.toml", "does not carry",
+                                                      "a pose reference"))):
         if name in qv.builtin_scenarios():
             _one_line_error(CliRunner().invoke(main, ["fmu", name, "--part", "plant", "--out",
                                                       str(tmp_path / "p.fmu")]), *words)
@@ -451,10 +452,7 @@ def test_cli(tmp_path):
 
 
 def test_features_not_in_the_c_are_refused(scenarios, tmp_path):
-    from quasivel.model.sensors import Sensors
-
-    noisy = Sensors(noise_eta=[0.01] * 6, noise_nu=[0.01] * 6, seed=1)
-    sc = dataclasses.replace(scenarios["case3"], options={**scenarios["case3"].options, "sensors": noisy})
-    with pytest.raises(qv.QuasivelError, match="the plant FMU does not carry sensor noise"):
+    sc = dataclasses.replace(scenarios["case3"], options={**scenarios["case3"].options, "attitude": "quaternion"})
+    with pytest.raises(qv.QuasivelError, match="the plant FMU does not carry quaternion attitude"):
         build_fmu(sc, "plant", tmp_path / "p.fmu")
     assert not (tmp_path / "p.fmu").exists()

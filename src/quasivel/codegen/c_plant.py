@@ -90,7 +90,7 @@ def _matrix(name: str, A, comment: str) -> str:
     return f"/* {comment} */\nstatic const double {name}[{A.size}] = {{\n    {rows}\n}};\n"
 
 
-def c_plant(plant, dt: float) -> CPlant:
+def c_plant(plant, dt: float, current: bool = False) -> CPlant:
     """Generate the C plant of ``plant`` with RK4 step ``dt``.
 
     Parameters
@@ -99,6 +99,10 @@ def c_plant(plant, dt: float) -> CPlant:
         The simulated vehicle (its M, M^-1, D_lin, D_quad, W, B, r_g, r_b are baked in).
     dt : float
         RK4 step (s), > 0.
+    current : bool, optional
+        Whether the vehicle moves in a current: the model is then written in the relative
+        velocity (Fossen 2011, eq. 10.1) and reads the NED current from ``qv_current_at`` of
+        ``qv_current.h`` (:mod:`quasivel.codegen.c_current`), generated beside it.
 
     Returns
     -------
@@ -109,6 +113,8 @@ def c_plant(plant, dt: float) -> CPlant:
     ConfigError
         A step that is not a finite positive number, or a 3-DOF vehicle not in the horizontal plane.
     """
+    import numpy as np
+
     from .. import __version__
     from ..model.kinematics import PITCH_SINGULARITY_MARGIN
 
@@ -122,12 +128,18 @@ def c_plant(plant, dt: float) -> CPlant:
     tag = f"plant {plant.name}, {n} DOF, RK4 at dt = {dt:g} s"
     origin = f"quasivel {__version__}"
     data = "\n".join([
-        _matrix("qvp_M", plant.M, "M = M_RB + M_A (kg, kg m, kg m^2), row-major"),
+        *([] if current else [_matrix("qvp_M", plant.M, "M = M_RB + M_A (kg, kg m, kg m^2), row-major")]),
         _matrix("qvp_M_inv", plant.M_inv, "M^-1, row-major (the simulator's own inverse)"),
         _matrix("qvp_D_lin", plant.linear_damping, "linear damping D_lin (N s/m, N m s/rad), row-major"),
         _matrix("qvp_D_quad", plant.quadratic_damping,
                 "quadratic damping, D[i][j] = D_lin[i][j] + D_quad[i][j] |nu_j|"),
     ])
+    if current:
+        M_A = np.asarray(plant.added_mass, dtype=float)
+        data += "\n" + "\n".join([
+            _matrix("qvp_M_RB", plant.M - M_A, "rigid-body inertia M_RB = M - M_A, row-major"),
+            _matrix("qvp_M_A", M_A, "added mass M_A, row-major"),
+        ])
     if n == 6:
         W, B = float(plant.weight), float(plant.buoyancy)
         (xg, yg, zg), (xb, yb, zb) = (map(float, plant.r_g), map(float, plant.r_b))
@@ -136,9 +148,20 @@ def c_plant(plant, dt: float) -> CPlant:
                 ("W", W, "weight W (N)"), ("B", B, "buoyancy B (N)"),
                 ("xg", xg, "r_g (m)"), ("yg", yg, "r_g (m)"), ("zg", zg, "r_g (m)"),
                 ("xb", xb, "r_b (m)"), ("yb", yb, "r_b (m)"), ("zb", zb, "r_b (m)"))) + "\n"
+    if current:
+        tag += ", in a current"
     header = _HEADER.format(tag=tag, origin=origin, n=n, dt=c_double(dt), cos_min=c_double(PITCH_SINGULARITY_MARGIN),
-                            codes="\n".join(f"#define {k:<18s} {v}" for k, v in PLANT_CODES.items()))
-    source = _SOURCE.format(tag=tag, origin=origin, data=data, coriolis=_CORIOLIS[n], kinematics=_KINEMATICS[n])
+                            codes="\n".join(f"#define {k:<18s} {v}" for k, v in PLANT_CODES.items()),
+                            current=int(current), still=_STILL_WATER_API if not current else "")
+    if current:
+        kinetics = _RELATIVE.format(body_current=_BODY_CURRENT[n], coriolis_rb=_coriolis(n, "qvp_M_RB", "v", "rhs"),
+                                    coriolis_a=_coriolis(n, "qvp_M_A", "vr", "tmp"))
+    else:
+        kinetics = _coriolis(n, "qvp_M", "v", "rhs") + _DAMPING.format(vec="v")
+    source = _SOURCE.format(tag=tag, origin=origin, data=data, kinetics=kinetics, kinematics=_KINEMATICS[n],
+                            include='#include "qv_current.h"\n' if current else "",
+                            current=_CURRENT_AT if current else _NO_CURRENT,
+                            still=_STILL_WATER if not current else "")
     return CPlant(header=header, source=source, n=n, dt=float(dt), vehicle=plant.name)
 
 
@@ -183,21 +206,43 @@ extern "C" {{
 #define QVP_N {n}                 /* degrees of freedom */
 #define QVP_DT {dt}            /* RK4 step (s): the scenario's dt */
 #define QVP_COS_MIN {cos_min}        /* pitch margin: |cos theta| below it is the Euler-angle singularity */
+#define QVP_CURRENT {current}           /* 1: in the current of qv_current.h (relative velocity, Fossen 2011, eq. 10.1) */
 
 /* results: 0, a non-finite input or result, the pitch singularity (x then unchanged) */
 {codes}
 
-/* dx = [J(eta) nu, M^-1 (tau - C(nu) nu - D(nu) nu - g(eta))] */
-int qv_plant_derivatives(const double x[2 * QVP_N], const double tau[QVP_N], double dx[2 * QVP_N]);
-/* one classical RK4 step of QVP_DT with tau held; x updated in place */
-int qv_plant_step(double x[2 * QVP_N], const double tau[QVP_N]);
-
+/* dx = [J(eta) nu, M^-1 (tau - C(nu) nu - D(nu) nu - g(eta))] at time t (s), the current's time */
+int qv_plant_derivatives_at(const double x[2 * QVP_N], const double tau[QVP_N], double t, double dx[2 * QVP_N]);
+/* one classical RK4 step of QVP_DT from time t with tau held; t_next is the step's end, t + QVP_DT, as the caller
+ * counts time (the simulator: t0 + (i + 1) dt); x updated in place */
+int qv_plant_step_at(double x[2 * QVP_N], const double tau[QVP_N], double t, double t_next);
+{still}
 #ifdef __cplusplus
 }}
 #endif
 
 #endif /* QV_PLANT_H */
 """
+
+_STILL_WATER_API = """\
+/* in still water the model is time-invariant: the same at any t */
+int qv_plant_derivatives(const double x[2 * QVP_N], const double tau[QVP_N], double dx[2 * QVP_N]);
+int qv_plant_step(double x[2 * QVP_N], const double tau[QVP_N]);
+"""
+
+
+def _coriolis(n: int, M: str, vec: str, out: str) -> str:
+    """C for ``a = M vec`` and ``out = C(vec) vec`` (Fossen 2011, Thm. 3.2), the kernel's coriolis_times."""
+    a = f"""\
+    for (i = 0; i < QVP_N; ++i) {{
+        double acc = 0.0;
+        for (j = 0; j < QVP_N; ++j)
+            acc += {M}[i * QVP_N + j] * {vec}[j];
+        a[i] = acc;
+    }}
+"""
+    return a + _CORIOLIS[n].replace("rhs[", out + "[").replace("v[", vec + "[")
+
 
 _CORIOLIS = {
     6: """\
@@ -216,6 +261,76 @@ _CORIOLIS = {
     rhs[2] = a[1] * v[0] - a[0] * v[1];
 """,
 }
+
+_DAMPING = """\
+    for (i = 0; i < QVP_N; ++i) {{  /* + D(nu) nu */
+        double acc = 0.0;
+        for (j = 0; j < QVP_N; ++j)
+            acc += (qvp_D_lin[i * QVP_N + j] + qvp_D_quad[i * QVP_N + j] * fabs({vec}[j])) * {vec}[j];
+        rhs[i] += acc;
+    }}
+"""
+
+#: The body-fixed current nu_c and its rate (Fossen 2011, Sec. 10.3; the kernel's body_current).
+_BODY_CURRENT = {
+    6: """\
+    {
+        /* nu_c = [R^T v_c; 0], nu_c_dot = [-S(omega) R^T v_c + R^T v_c_dot; 0], R = Rzyx (eq. 2.18) */
+        double R[9];
+        const double sphi = sin(x[3]), cphi = cos(x[3]);
+        const double sth = sin(x[4]), cth = cos(x[4]);
+        const double spsi = sin(x[5]), cpsi = cos(x[5]);
+        R[0] = cpsi * cth;
+        R[1] = -spsi * cphi + cpsi * sth * sphi;
+        R[2] = spsi * sphi + cpsi * cphi * sth;
+        R[3] = spsi * cth;
+        R[4] = cpsi * cphi + sphi * sth * spsi;
+        R[5] = -cpsi * sphi + sth * spsi * cphi;
+        R[6] = -sth;
+        R[7] = cth * sphi;
+        R[8] = cth * cphi;
+        for (i = 0; i < 3; ++i) {
+            double c1 = 0.0, c2 = 0.0;
+            for (j = 0; j < 3; ++j) {
+                c1 += R[3 * j + i] * vc[j];
+                c2 += R[3 * j + i] * vc[3 + j];
+            }
+            nuc[i] = c1;
+            nucd[i] = c2;
+            nuc[3 + i] = 0.0;
+            nucd[3 + i] = 0.0;
+        }
+        nucd[0] += -(v[4] * nuc[2] - v[5] * nuc[1]);
+        nucd[1] += -(v[5] * nuc[0] - v[3] * nuc[2]);
+        nucd[2] += -(v[3] * nuc[1] - v[4] * nuc[0]);
+    }
+""",
+    3: """\
+    {
+        /* nu_c = R(psi)^T [v_N, v_E], its rate with omega = r (eq. 2.40) */
+        const double c = cos(x[2]), s = sin(x[2]);
+        nuc[0] = c * vc[0] + s * vc[1];
+        nuc[1] = -s * vc[0] + c * vc[1];
+        nuc[2] = 0.0;
+        nucd[0] = c * vc[3] + s * vc[4] + v[2] * nuc[1];
+        nucd[1] = -s * vc[3] + c * vc[4] - v[2] * nuc[0];
+        nucd[2] = 0.0;
+    }
+""",
+}
+
+#: The kinetics in a current: M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g + M_A nu_c_dot.
+_RELATIVE = """\
+    /* in the current (Fossen 2011, eq. 10.1): nu_r = nu - nu_c */
+{body_current}    for (i = 0; i < QVP_N; ++i)
+        vr[i] = v[i] - nuc[i];
+{coriolis_rb}{coriolis_a}    for (i = 0; i < QVP_N; ++i) {{  /* + C_A(nu_r) nu_r - M_A nu_c_dot */
+        double acc = 0.0;
+        for (j = 0; j < QVP_N; ++j)
+            acc += qvp_M_A[i * QVP_N + j] * nucd[j];
+        rhs[i] += tmp[i] - acc;
+    }}
+""" + _DAMPING.replace("{{", "{{{{").replace("}}", "}}}}").format(vec="vr")
 
 _KINEMATICS = {
     6: """\
@@ -256,6 +371,38 @@ _KINEMATICS = {
 """,
 }
 
+_NO_CURRENT = """\
+#define QVP_LOCALS double a[QVP_N], rhs[QVP_N]
+static void qvp_current(double t, double vc[6])
+{
+    int i;
+    (void)t;  /* still water */
+    for (i = 0; i < 6; ++i)
+        vc[i] = 0.0;
+}
+"""
+
+_CURRENT_AT = """\
+#define QVP_LOCALS double a[QVP_N], rhs[QVP_N], tmp[QVP_N], nuc[QVP_N], nucd[QVP_N], vr[QVP_N]
+static void qvp_current(double t, double vc[6])
+{
+    qv_current_at(t, vc);
+}
+"""
+
+_STILL_WATER = """\
+
+int qv_plant_derivatives(const double x[2 * QVP_N], const double tau[QVP_N], double dx[2 * QVP_N])
+{
+    return qv_plant_derivatives_at(x, tau, 0.0, dx);
+}
+
+int qv_plant_step(double x[2 * QVP_N], const double tau[QVP_N])
+{
+    return qv_plant_step_at(x, tau, 0.0, QVP_DT);
+}
+"""
+
 _SOURCE = """\
 /* qv_plant.c: the {tag}, generated by {origin}.
  * The arithmetic of quasivel.sim._kernel (derivatives_n and its RK4); do not edit (regenerate).
@@ -264,10 +411,11 @@ _SOURCE = """\
 #include <math.h>
 
 #include "qv_plant.h"
-
+{include}
 #define QVP_M (2 * QVP_N)  /* state length */
 
 {data}
+{current}
 static int qvp_finite(const double *v, int count)
 {{
     int i;
@@ -277,25 +425,14 @@ static int qvp_finite(const double *v, int count)
     return 1;
 }}
 
-/* dx = f(x, tau), written only where the result is QVP_OK */
-static int qvp_rhs(const double x[QVP_M], const double tau[QVP_N], double dx[QVP_M])
+/* dx = f(x, tau) with the NED current and its rate vc (zero in still water), written only where the result is QVP_OK */
+static int qvp_rhs(const double x[QVP_M], const double tau[QVP_N], const double vc[6], double dx[QVP_M])
 {{
     const double *v = x + QVP_N;  /* nu */
-    double a[QVP_N], rhs[QVP_N];
+    QVP_LOCALS;
     int i, j;
-    for (i = 0; i < QVP_N; ++i) {{
-        double acc = 0.0;
-        for (j = 0; j < QVP_N; ++j)
-            acc += qvp_M[i * QVP_N + j] * v[j];
-        a[i] = acc;
-    }}
-{coriolis}    for (i = 0; i < QVP_N; ++i) {{  /* + D(nu) nu */
-        double acc = 0.0;
-        for (j = 0; j < QVP_N; ++j)
-            acc += (qvp_D_lin[i * QVP_N + j] + qvp_D_quad[i * QVP_N + j] * fabs(v[j])) * v[j];
-        rhs[i] += acc;
-    }}
-{kinematics}    for (i = 0; i < QVP_N; ++i) {{  /* nu_dot = M^-1 (tau - C nu - D nu - g) (1) */
+    (void)vc;
+{kinetics}{kinematics}    for (i = 0; i < QVP_N; ++i) {{  /* nu_dot = M^-1 (tau - C nu - D nu - g) (1) */
         double acc = 0.0;
         for (j = 0; j < QVP_N; ++j)
             acc += qvp_M_inv[i * QVP_N + j] * (tau[j] - rhs[j]);
@@ -304,13 +441,14 @@ static int qvp_rhs(const double x[QVP_M], const double tau[QVP_N], double dx[QVP
     return QVP_OK;
 }}
 
-int qv_plant_derivatives(const double x[2 * QVP_N], const double tau[QVP_N], double dx[2 * QVP_N])
+int qv_plant_derivatives_at(const double x[2 * QVP_N], const double tau[QVP_N], double t, double dx[2 * QVP_N])
 {{
-    double d[QVP_M];
+    double d[QVP_M], vc[6];
     int i, st;
     if (!qvp_finite(x, QVP_M) || !qvp_finite(tau, QVP_N))
         return QVP_ERR_NONFINITE;
-    st = qvp_rhs(x, tau, d);
+    qvp_current(t, vc);
+    st = qvp_rhs(x, tau, vc, d);
     if (st != QVP_OK)
         return st;
     if (!qvp_finite(d, QVP_M))
@@ -320,10 +458,11 @@ int qv_plant_derivatives(const double x[2 * QVP_N], const double tau[QVP_N], dou
     return QVP_OK;
 }}
 
-int qv_plant_step(double x[2 * QVP_N], const double tau[QVP_N])
+int qv_plant_step_at(double x[2 * QVP_N], const double tau[QVP_N], double t, double t_next)
 {{
-    /* classical RK4, tau held: stages at x, x + dt/2 K1, x + dt/2 K2, x + dt K3 */
-    double K[4][QVP_M], xs[QVP_M], xn[QVP_M];
+    /* classical RK4, tau held: stages at x, x + dt/2 K1, x + dt/2 K2, x + dt K3, the current at t, t + dt/2,
+     * t + dt/2 and t_next (the simulator's table rows) */
+    double K[4][QVP_M], xs[QVP_M], xn[QVP_M], vc[6];
     const double h2 = 0.5 * QVP_DT;
     int s, j, st;
     if (!qvp_finite(x, QVP_M) || !qvp_finite(tau, QVP_N))
@@ -337,7 +476,9 @@ int qv_plant_step(double x[2 * QVP_N], const double tau[QVP_N])
             for (j = 0; j < QVP_M; ++j)
                 xs[j] = x[j] + hs * K[s - 1][j];
         }}
-        st = qvp_rhs(xs, tau, K[s]);
+        if (s != 2)  /* stage 3 has stage 2's time */
+            qvp_current(s == 0 ? t : (s == 1 ? t + h2 : t_next), vc);
+        st = qvp_rhs(xs, tau, vc, K[s]);
         if (st != QVP_OK)
             return st;
     }}
@@ -351,4 +492,4 @@ int qv_plant_step(double x[2 * QVP_N], const double tau[QVP_N])
         x[j] = xn[j];
     return QVP_OK;
 }}
-"""
+{still}"""

@@ -76,7 +76,9 @@ _WHAT = {"eta": "{d} {s} (eta, NED frame)", "nu": "{d} {s} (nu, body frame)", "t
          "eta0": "initial {d} {s}", "nu0": "initial {d} {s}", "nu_d": "desired {d} {s}",
          "nu_d_dot": "derivative of the desired {d} {s}",
          "f": "thrust command of thruster {s} (the allocation's f_cmd)",
-         "thrust": "thrust delivered by thruster {s} over the last RK4 step (after its lag, rate limit and bounds)"}
+         "thrust": "thrust delivered by thruster {s} over the last RK4 step (after its lag, rate limit and bounds)",
+         "eta_m": "measured {d} {s} (the sensors' eta at the last control tick: delayed, biased, noisy)",
+         "nu_m": "measured {d} {s} (the sensors' nu at the last control tick: delayed, biased, noisy)"}
 
 #: With thrusters (k > 0): the blocks of k variables, and where they go in each part's table.
 _THRUST_BLOCKS = {"plant": ("tau", [("f", "input"), ("thrust", "output")]),
@@ -147,7 +149,7 @@ class Fmu:
     variables: tuple
 
 
-def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=()) -> list[FmuVariable]:
+def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=(), sensors=False) -> list[FmuVariable]:
     """The variable table of ``part`` for ``n`` degrees of freedom.
 
     Parameters
@@ -165,6 +167,9 @@ def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=()
         input). With k of them the plant's inputs are ``f_1..f_k`` (the thrust commands, N) in
         place of tau, and it outputs the delivered thrust ``thrust_1..thrust_k``; the controller
         outputs the allocated commands ``f_*`` after tau; the closed loop both.
+    sensors : bool, optional
+        Whether the scenario has ``[sensors]``: the plant then also outputs their measurement
+        ``eta_m_*``, ``nu_m_*`` at each control tick (after ``nu_*``).
     """
     starts = {"eta0": list(eta0) if eta0 is not None else [0.0] * n,
               "nu0": list(nu0) if nu0 is not None else [0.0] * n}
@@ -173,6 +178,8 @@ def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=()
         at, instead = _THRUST_BLOCKS[part]
         i = [b for b, _ in blocks].index(at)
         blocks[i:i + 1] = instead
+    if sensors and part == "plant":
+        blocks[2:2] = [("eta_m", "output"), ("nu_m", "output")]
     out = []
     for block, causality in blocks:
         if block in ("f", "thrust"):
@@ -233,6 +240,8 @@ def _dependencies(part: str, n: int, variables: list[FmuVariable]) -> tuple[dict
         i = v.name.rsplit("_", 1)[1]
         if v.block in ("eta", "nu"):
             initial[v.name] = [index[f"{v.block}0_{i}"]]
+        elif v.block in ("eta_m", "nu_m"):  # the first measurement: of the initial state (and its delay)
+            initial[v.name] = sorted(index[f"{b}0_{k + 1}"] for b in ("eta", "nu") for k in range(n))
         elif v.block in ("tau", "f"):  # the closed loop's first force: the law at the initial state
             initial[v.name] = sorted([index[f"{b}0_{k + 1}"] for b in ("eta", "nu") for k in range(n)] + gains)
         else:
@@ -330,7 +339,7 @@ def _sources(scenario, part: str, controller: str | None):
     files, law = {}, None
     thrusters = _thrusters(scenario)
     env = scenario.options.get("environment")
-    sensors = scenario.options.get("sensors") if part == "closed-loop" else None
+    sensors = scenario.options.get("sensors") if part != "controller" else None
     defines = {"QV_NTHR": str(len(thrusters)), "QV_SENSORS": str(int(sensors is not None))}
     if part != "controller":
         plant = c_plant(scenario.plant, dt, current=env is not None)
@@ -349,10 +358,9 @@ def _sources(scenario, part: str, controller: str | None):
     if part == "closed-loop":
         ref = c_reference(scenario.reference)
         files.update({"qv_reference.h": ref.header, "qv_reference.c": ref.source})
-        if sensors is not None:
-            hold = round(period / dt)
-            sen = c_sensors(sensors, int(scenario.plant.dof), dt, hold, _t_final(scenario))
-            files.update({"qv_sensors.h": sen.header, "qv_sensors.c": sen.source})
+    if sensors is not None:
+        sen = c_sensors(sensors, int(scenario.plant.dof), dt, round(period / dt), _t_final(scenario))
+        files.update({"qv_sensors.h": sen.header, "qv_sensors.c": sen.source})
     return files, dt, period, law, thrusters, defines
 
 
@@ -443,7 +451,8 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
         raise ConfigError(f"the control period {period:g} s is not a whole multiple of dt = {dt:g} s",
                           source=scenario.source, key="control_period")
     n = int(scenario.plant.dof)
-    variables = fmu_variables(part, n, scenario.options.get("eta0"), scenario.options.get("nu0"), gains, thrusters)
+    variables = fmu_variables(part, n, scenario.options.get("eta0"), scenario.options.get("nu0"), gains, thrusters,
+                              features["QV_SENSORS"] == "1")
     rules = parameter_rules(variables, law)
     for v, r in zip(variables, rules):  # the start values pass the rules fmi2SetReal applies
         why = None if r is None else r.refusal(v.start, v.name)

@@ -41,6 +41,22 @@
 #if QV_PART == QV_PART_CLOSED
 #include "qv_reference.h"
 #endif
+#if QV_HAS_PLANT && QV_NTHR > 0
+#include "qv_thrusters.h"
+#endif
+#if QV_SENSORS
+#include "qv_sensors.h"
+#endif
+
+#if QV_HAS_PLANT
+#if QV_NTHR > 0
+#define QV_VR_IN QV_VR_F   /* what the plant applies: the thrust commands f_cmd, through the thrusters */
+#define QV_NIN QV_NTHR
+#else
+#define QV_VR_IN QV_VR_TAU /* what the plant applies: tau */
+#define QV_NIN QV_FMU_N
+#endif
+#endif
 
 #ifdef QV_FMI2_STANDARD_HEADERS
 #include "fmi2Functions.h"
@@ -107,6 +123,13 @@ typedef struct {
     double r[QV_NVR];          /* the Real variables, by value reference */
 #if QV_HAS_PLANT
     double x[2 * QV_FMU_N];    /* plant state [eta, nu] */
+#if QV_NTHR > 0
+    double f[QV_NTHR];         /* the thrusters' state: the thrust delivered over the last RK4 step (N) */
+#endif
+#endif
+#if QV_SENSORS
+    double x0[2 * QV_FMU_N];   /* the initial state: what the delayed sensors see before t = 0 */
+    double ring[QVS_DELAY + 1][2 * QV_FMU_N]; /* [eta, nu] at the start of the last QVS_DELAY + 1 RK4 steps */
 #endif
 #if QV_HAS_LAW
     double law[QV_LAW_DOUBLES]; /* the law's state (z and a PID's memory), a qv_law */
@@ -255,6 +278,9 @@ static fmi2Status qv_law_at(qv_fmu *c, double *law, const double *eta, const dou
         return qv_fail(c, "input %s_%d is not finite at t = %.17g s", qv_law_inputs[code],
                        qv_nonfinite(in[code], QV_FMU_N) + 1, c->s.time);
     }
+#if QV_NTHR > 0
+    qv_law_thrust((const qv_law *)law, c->s.r + QV_VR_F);  /* the allocation of that tau: f_cmd */
+#endif
     return fmi2OK;
 }
 
@@ -363,11 +389,48 @@ static fmi2Status qv_refresh(qv_fmu *c)
     return st;
 }
 #else
+#if QV_SENSORS
+/* the sensors' delay line: [eta, nu] at the start of RK4 step count (the kernel's record) */
+static void qv_record(qv_fmu *c)
+{
+    memcpy(c->s.ring[c->s.count % (QVS_DELAY + 1)], c->s.x, sizeof c->s.ring[0]);
+}
+
+/* y = [eta, nu](t - delay) + the offsets of this control tick (the kernel's measure, Euler angles) */
+static fmi2Status qv_measure(qv_fmu *c, double y[2 * QV_FMU_N])
+{
+    const long long i = c->s.count;
+    const double *row = qv_sensor_row(i / QV_HOLD), *src;
+    int j;
+    if (row == NULL)
+        return qv_fail(c, "the sensors' noise table of this FMU ends at t = %.17g s (the scenario's t_final): "
+                       "build it from the scenario with a longer t_final to go on", c->s.start_time +
+                       (double)((long long)(QVS_TICKS - 1) * QV_HOLD) * QVP_DT);
+    if (i == 0)
+        memcpy(c->s.x0, c->s.x, sizeof c->s.x0);
+    qv_record(c);
+    src = i >= QVS_DELAY ? c->s.ring[(i - QVS_DELAY) % (QVS_DELAY + 1)] : c->s.x0;
+    for (j = 0; j < 2 * QV_FMU_N; ++j)
+        y[j] = src[j] + row[j];
+    return fmi2OK;
+}
+#endif
+
 static void qv_outputs_from_state(qv_fmu *c)
 {
     memcpy(c->s.r + QV_VR_ETA, c->s.x, QV_FMU_N * sizeof(double));
     memcpy(c->s.r + QV_VR_NU, c->s.x + QV_FMU_N, QV_FMU_N * sizeof(double));
 }
+
+#if QV_PART == QV_PART_PLANT && QV_SENSORS
+/* the plant's measured outputs eta_m, nu_m (contiguous): the sensors at a control tick, held in between */
+static fmi2Status qv_measured_outputs(qv_fmu *c)
+{
+    if (c->s.count % QV_HOLD != 0)
+        return fmi2OK;
+    return qv_measure(c, c->s.r + QV_VR_ETA_M);
+}
+#endif
 
 static fmi2Status qv_check_initial(qv_fmu *c)
 {
@@ -382,11 +445,19 @@ static fmi2Status qv_check_initial(qv_fmu *c)
 }
 
 #if QV_PART == QV_PART_CLOSED
-/* nu_d and tau at the current RK4 step: the law committed (commit = 1) or on a copy */
+/* nu_d and tau at the current RK4 step: the law committed (commit = 1) or on a copy; with sensors the law
+ * sees their measurement of the state */
 static fmi2Status qv_sample(qv_fmu *c, int commit)
 {
     double copy[QV_LAW_DOUBLES];
     double *law = c->s.law;
+#if QV_SENSORS
+    double y[2 * QV_FMU_N];
+    if (qv_measure(c, y) != fmi2OK)
+        return fmi2Error;
+#else
+    const double *y = c->s.x;
+#endif
     qv_reference(c->s.start_time + (double)c->s.count * QVP_DT, c->s.r + QV_VR_NU_D, c->s.nu_d_dot);
     if (!commit) {
         fmi2Status st;
@@ -396,7 +467,7 @@ static fmi2Status qv_sample(qv_fmu *c, int commit)
         if (st != fmi2OK)
             return st;
     }
-    return qv_law_at(c, law, c->s.x, c->s.x + QV_FMU_N, c->s.r + QV_VR_NU_D, c->s.nu_d_dot);
+    return qv_law_at(c, law, y, y + QV_FMU_N, c->s.r + QV_VR_NU_D, c->s.nu_d_dot);
 }
 #endif
 
@@ -410,24 +481,37 @@ static fmi2Status qv_refresh(qv_fmu *c)
     qv_outputs_from_state(c);
 #if QV_PART == QV_PART_CLOSED
     return qv_sample(c, 0);
+#elif QV_SENSORS
+    return qv_measured_outputs(c);
 #else
     return fmi2OK;
 #endif
 }
 
-static fmi2Status qv_rk4(qv_fmu *c, const double *tau)
+/* one RK4 step of the plant from step count: with thrusters, first their update from the commands (the
+ * kernel's thrust_update, then tau = T f), then x(t + dt) with that tau held; in (QV_NIN values) is what the
+ * plant applies: tau, or the thrust commands f_cmd */
+static fmi2Status qv_advance(qv_fmu *c, const double *in)
 {
-    const int code = qv_plant_step(c->s.x, tau);
-    double t = c->s.start_time + (double)c->s.count * QVP_DT;
+    const double t = c->s.start_time + (double)c->s.count * QVP_DT;
+    const double t_next = c->s.start_time + (double)(c->s.count + 1) * QVP_DT;
+    int code;
+#if QV_NTHR > 0
+    double tau[QV_FMU_N];
+    qv_thrust_update(c->s.f, in, tau);
+    memcpy(c->s.r + QV_VR_THRUST, c->s.f, sizeof c->s.f);
+#else
+    const double *tau = in;
+#endif
+#if QV_SENSORS
+    qv_record(c);
+#endif
+    code = qv_plant_step_at(c->s.x, tau, t, t_next);
     if (code == QVP_ERR_SINGULAR)
         return qv_fail(c, "the pitch theta reached the Euler-angle singularity (|cos theta| < %g) in the RK4 step "
                        "from t = %.17g s", QVP_COS_MIN, t);
-    if (code != QVP_OK) {
-        int i = qv_nonfinite(tau, QV_FMU_N);
-        if (i >= 0 && QV_PART == QV_PART_PLANT)
-            return qv_fail(c, "input %s is not finite (%.17g) at t = %.17g s", qv_names[QV_VR_TAU + i], tau[i], t);
+    if (code != QVP_OK)
         return qv_fail(c, "the state became non-finite (diverged) in the RK4 step from t = %.17g s", t);
-    }
     c->s.count += 1;
     return fmi2OK;
 }
@@ -557,6 +641,11 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     if (st != fmi2OK)
         return st;
     qv_outputs_from_state(f);
+#if QV_PART == QV_PART_PLANT && QV_SENSORS
+    st = qv_measured_outputs(f);
+    if (st != fmi2OK)
+        return st;
+#endif
 #endif
 #if QV_PART == QV_PART_CLOSED
     st = qv_sample(f, 1);  /* tau_0 = the law at x(t_0), z_0 = 0: z_1 is then integrated */
@@ -827,9 +916,18 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunication
     if (!(m >= 1 && fabs(h - (double)m * QV_UNIT) <= 1e-6 * QV_UNIT) || (QV_PART == QV_PART_CONTROLLER && m != 1))
         return qv_fail(f, "communication step h = %.17g s is not %s = %.17g s", h, QV_STEP_RULE, QV_UNIT);
 #if QV_PART == QV_PART_PLANT
-    for (k = 0; k < m; ++k)
-        if (qv_rk4(f, f->s.r + QV_VR_TAU) != fmi2OK)
+    k = qv_nonfinite(f->s.r + QV_VR_IN, QV_NIN);
+    if (k >= 0)
+        return qv_fail(f, "input %s is not finite (%.17g) at t = %.17g s", qv_names[QV_VR_IN + k],
+                       f->s.r[QV_VR_IN + k], f->s.time);
+    for (k = 0; k < m; ++k) {
+        if (qv_advance(f, f->s.r + QV_VR_IN) != fmi2OK)
             return fmi2Error;
+#if QV_SENSORS
+        if (qv_measured_outputs(f) != fmi2OK)
+            return fmi2Error;
+#endif
+    }
     qv_outputs_from_state(f);
     f->s.time = f->s.start_time + (double)f->s.count * QVP_DT;
 #elif QV_PART == QV_PART_CONTROLLER
@@ -844,8 +942,8 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunication
 #else
     for (k = 0; k < m; ++k) {
         int i;
-        for (i = 0; i < QV_HOLD; ++i)  /* tau held over the control period */
-            if (qv_rk4(f, f->s.r + QV_VR_TAU) != fmi2OK)
+        for (i = 0; i < QV_HOLD; ++i)  /* tau (or the thrust commands) held over the control period */
+            if (qv_advance(f, f->s.r + QV_VR_IN) != fmi2OK)
                 return fmi2Error;
         if (qv_sample(f, 1) != fmi2OK)  /* the law at the new state and nu_d(t) */
             return fmi2Error;
