@@ -79,6 +79,9 @@ _VECTORIZED = frozenset({"current", "thrusters", "thruster_dynamics", "sensor_no
 _LAW = frozenset({"sensor_rate", "discrete_integrator", "quaternion", "horizontal_plane", "beta", "saturation",
                   *LAWS})
 _FMU = frozenset({"sensor_rate", "discrete_integrator", "horizontal_plane", "beta", "saturation", *LAWS})
+_FMU_CONTROLLER = _FMU | {"thrusters"}
+_FMU_PLANT = _FMU | {"current", "thrusters", "thruster_dynamics", "sensor_noise", "sensor_bias", "sensor_delay"}
+_FMU_CLOSED_LOOP = _FMU_PLANT
 
 #: Path -> the features it computes as the single run does.
 CARRIED: dict[str, frozenset[str]] = {
@@ -90,9 +93,9 @@ CARRIED: dict[str, frozenset[str]] = {
     "certificate": _BATCH - _OTHER_LAWS,
     "realtime": _LAW | {"thrusters", "vertical_plane", "damping_terms"},
     "c_code": _LAW | {"thrusters"},
-    "fmu_plant": _FMU,
-    "fmu_controller": _FMU,
-    "fmu_closed_loop": _FMU,
+    "fmu_plant": _FMU_PLANT,
+    "fmu_controller": _FMU_CONTROLLER,
+    "fmu_closed_loop": _FMU_CLOSED_LOOP,
     "python_control": frozenset({"horizontal_plane", "vertical_plane", "beta", "saturation", "damping_terms",
                                  "law_gvc", "law_slotine_li", "law_smc", "law_computed_torque"}),
 }
