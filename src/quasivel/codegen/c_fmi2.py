@@ -28,6 +28,12 @@ The controller and the closed loop compile the law with ``tunable=True``
 ``QV_VR_GAIN``); those set away from their start values before ``fmi2ExitInitializationMode``
 are applied with ``qv_law_set_gain``.
 
+A real vehicle's features are configured by ``QV_NTHR`` (thrusters: the plant applies
+``qv_thrust_update`` of ``qv_thrusters.h`` to its inputs or the law's ``qv_law_thrust`` each RK4
+step; ``QV_VR_F``, ``QV_VR_THRUST``) and ``QV_SENSORS`` (``qv_sensors.h``: a delay line of the state
+and the noise table; the plant's ``eta_m``, ``nu_m`` at ``QV_VR_ETA_M``, the closed loop's law input);
+a current is inside the plant (``qv_plant_step_at`` with the step's times).
+
 Checks, the scenario loader's (:mod:`quasivel.codegen.checks`, written into the header as
 ``QV_RULE_*`` and ``QV_DISS_*``): ``fmi2SetReal`` refuses a parameter value its rule refuses
 (fmi2Error, one logged line naming the variable, the value and the rule; nothing written, the

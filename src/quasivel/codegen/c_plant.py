@@ -13,10 +13,19 @@ The arithmetic is the compiled simulator's (:func:`quasivel.sim._kernel.derivati
 RK4 in ``advance``) term for term and in the same order, so that one C step and one kernel step
 agree to rounding (tests/test_fmu.py replays ``quasivel run``'s trajectory through it). The
 state is ``x = [eta, nu]`` (2n); the kernel's third block, the integral z, belongs to the
-controller. The contract::
+controller. In a current (``current=True``) the kinetics are Fossen's (2011) eq. 10.1 in the
+relative velocity ``nu_r = nu - nu_c``, ``M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r -
+D(nu_r) nu_r - g(eta) + M_A nu_c_dot``, with the NED current of ``qv_current.h``
+(:mod:`quasivel.codegen.c_current`) at each RK4 stage's time, as the kernel's
+``derivatives_v``. The contract::
 
     #define QVP_N 6                 /* degrees of freedom */
     #define QVP_DT 0.001            /* RK4 step (s) */
+    #define QVP_CURRENT 0           /* 1: in the current of qv_current.h */
+    int qv_plant_derivatives_at(const double x[2 * QVP_N], const double tau[QVP_N], double t,
+                                double dx[2 * QVP_N]);
+    int qv_plant_step_at(double x[2 * QVP_N], const double tau[QVP_N], double t, double t_next);
+    /* in still water only (time-invariant): */
     int qv_plant_derivatives(const double x[2 * QVP_N], const double tau[QVP_N], double dx[2 * QVP_N]);
     int qv_plant_step(double x[2 * QVP_N], const double tau[QVP_N]);   /* one RK4 step of QVP_DT */
 
@@ -168,6 +177,8 @@ def c_plant(plant, dt: float, current: bool = False) -> CPlant:
 def write_c_plant(scenario, out) -> tuple[Path, Path]:
     """Write ``out/qv_plant.h`` and ``out/qv_plant.c`` (``out`` created) for ``scenario``'s plant.
 
+    In a current (``[environment]``), ``qv_current.h`` and ``qv_current.c`` are written beside them.
+
     Parameters
     ----------
     scenario : Scenario
@@ -180,9 +191,16 @@ def write_c_plant(scenario, out) -> tuple[Path, Path]:
     (Path, Path)
         The header and the source written.
     """
-    gen = c_plant(scenario.plant, plant_step(scenario))
+    env = scenario.options.get("environment")
+    gen = c_plant(scenario.plant, plant_step(scenario), current=env is not None)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if env is not None:
+        from .c_current import c_current
+
+        cur = c_current(env, float(scenario.options.get("t_final") or 60.0))
+        (out / "qv_current.h").write_text(cur.header)
+        (out / "qv_current.c").write_text(cur.source)
     h, c = out / "qv_plant.h", out / "qv_plant.c"
     h.write_text(gen.header)
     c.write_text(gen.source)

@@ -17,6 +17,15 @@ references are written (SI units, Euler angles; 3 DOF: surge, sway, yaw):
 * ``closed-loop``: outputs ``eta_*``, ``nu_*``, ``nu_d_*``, ``tau_*``; parameters ``eta0_*``, ``nu0_*``
   and the law's gains.
 
+A real vehicle's features (:mod:`quasivel.features` lists what each part carries): with
+``[actuators] allocation`` the plant's inputs are the k thrust commands ``f_1..f_k`` (N) in place of
+tau, through the thrusters' lag, rate limit and bounds (:mod:`quasivel.codegen.c_thrusters`), and
+it outputs the delivered ``thrust_*``; the controller outputs the allocated ``f_*`` after tau; the
+closed loop both. A current (:mod:`quasivel.codegen.c_current`, its table drawn as the run draws
+it) puts the plant in the relative velocity. ``[sensors]`` (:mod:`quasivel.codegen.c_sensors`, the
+run's noise table for the ticks of ``[0, t_final]``, bias, delay) give the plant the outputs
+``eta_m_*``, ``nu_m_*`` (the measurement at each control tick) and the closed loop's law its input.
+
 The gains are parameters ``<gain>_<axis>`` (``k_D_1``, ``k_I_1``, ``Lambda_1``, ... for gvc and
 slotine_li; the other laws' names in :mod:`quasivel.codegen.c_gains`), ``variability="fixed"``,
 their start values the scenario's: set before ``fmi2ExitInitializationMode``, they are applied
@@ -426,9 +435,10 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
     ------
     ConfigError
         An unknown part, an output path that does not end in ``.fmu`` or is a folder, a
-        control period that is not a whole multiple of dt (closed loop), a scenario with a
-        current, thrusters, sensors or quaternion attitude (not in the generated C), a start
-        value a parameter's rule refuses, or gains the scenario loader would refuse.
+        control period that is not a whole multiple of dt (closed loop), a feature the part does
+        not carry (:func:`quasivel.features.check`: quaternion attitude, the current
+        feed-forward, ...), a start value a parameter's rule refuses, or gains the scenario
+        loader would refuse.
     QuasivelError
         Not on 64-bit Linux, no C compiler, or compilation failed.
     """
