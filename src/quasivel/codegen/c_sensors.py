@@ -23,10 +23,12 @@ from dataclasses import dataclass
 from ..errors import ConfigError
 from .c_law import c_array
 
-__all__ = ["CSensors", "c_sensors", "MAX_TABLE"]
+__all__ = ["CSensors", "c_sensors", "MAX_TABLE", "MAX_DELAY_STEPS"]
 
 #: The most numbers the generated noise table may hold (a source of about 25 MB); more: refused.
 MAX_TABLE = 1_000_000
+#: The longest delay line (RK4 steps) of the FMU's state (12 doubles a step: 9.6 MB); longer: refused.
+MAX_DELAY_STEPS = 100_000
 
 
 @dataclass(frozen=True)
@@ -68,7 +70,8 @@ def c_sensors(sensors, n: int, dt: float, hold: int, t_final: float) -> CSensors
     Raises
     ------
     ConfigError
-        A table of more than :data:`MAX_TABLE` numbers (a long run at a high control rate).
+        A table of more than :data:`MAX_TABLE` numbers (a long run at a high control rate), or a
+        delay of more than :data:`MAX_DELAY_STEPS` steps.
     """
     from .. import __version__
     from ..model.sensors import delay_steps, noise_table
@@ -78,8 +81,11 @@ def c_sensors(sensors, n: int, dt: float, hold: int, t_final: float) -> CSensors
     if ticks * 2 * n > MAX_TABLE:
         raise ConfigError(f"the sensors' noise table of the FMU would hold {ticks} ticks x {2 * n} offsets, more than "
                           f"{MAX_TABLE:.0e} numbers: shorten t_final or lengthen control_period", key="sensors")
-    table = noise_table(sensors, ticks, n)
     delay = int(delay_steps(sensors, dt))
+    if delay > MAX_DELAY_STEPS:  # the delay line is the FMU's state, saved by fmi2GetFMUstate
+        raise ConfigError(f"a delay of {delay} RK4 steps is longer than the FMU's delay line of {MAX_DELAY_STEPS} "
+                          "steps: shorten the delay or lengthen dt", key="sensors.delay")
+    table = noise_table(sensors, ticks, n)
     tag = f"sensors: {ticks} control ticks to t = {(ticks - 1) * hold * dt:g} s, seed {sensors.seed}, delay {delay} steps"
     origin = f"quasivel {__version__}"
     data = c_array("qvs_table", table.ravel(), "per control tick: offsets [eta (n), nu (n)] = bias + noise N_k",
