@@ -204,9 +204,15 @@ def run_tune(feature: str, tmp: Path) -> float:
     axes = summary(r)["axes"]
     ise = np.trapezoid(r.error ** 2, r.t, axis=0)[None, :]
     sat = np.array([[axes[a]["saturated_fraction"] for a in r.labels]])
-    one = SimpleNamespace(metrics={"ise": ise, "saturated_fraction": sat}, status=np.array(["ok"]),
-                          metadata={"t_final": sc.options["t_final"]})
-    ref = float(tune.tracking_cost(one, tune.reference_scales(sc.reference, sc.options["t_final"]))[0])
+    m = {"ise": ise, "saturated_fraction": sat}
+    scale = getattr(sc.reference, "tolerance", None)
+    if r.eta_d is not None:  # a pose reference: the pose error at the end enters the cost
+        from quasivel.guidance.outer_loop import pose_error
+
+        m["final_position_error"] = pose_error(r.eta[-1], r.eta_d[-1])[None, :]
+    one = SimpleNamespace(metrics=m, status=np.array(["ok"]), metadata={"t_final": sc.options["t_final"]})
+    ref = float(tune.tracking_cost(one, tune.reference_scales(sc.reference, sc.options["t_final"]), 1, None,
+                                   scale)[0])
     return abs(J - ref) / max(1.0, abs(ref))
 
 
@@ -294,16 +300,20 @@ def _cosimulation(sc, tmp: Path, first: str) -> float:
     ctrl = Slave(fmus["controller"], tmp, "ctrl").start()
     steps = round(d.options["t_final"] / h)
     nu = np.empty((steps + 1, n))
+    # with thrusters the plant takes the controller's thrust commands f; with sensors the law its measurement
+    u, m = ("f", len(sc.plant.thrusters)) if "f_1" in plant.vr else ("tau", n)
+    y = "_m" if "eta_m_1" in plant.vr else ""
     for k in range(steps + 1):
         t = k * h
-        eta, nu[k] = plant.get("eta", n), plant.get("nu", n)
+        nu[k] = plant.get("nu", n)
         nu_d, nu_d_dot = d.reference.evaluate(t)
-        for block, v in (("eta", eta), ("nu", nu[k]), ("nu_d", nu_d), ("nu_d_dot", nu_d_dot)):
+        for block, v in (("eta", plant.get("eta" + y, n)), ("nu", plant.get("nu" + y, n)), ("nu_d", nu_d),
+                         ("nu_d_dot", nu_d_dot)):
             ctrl.set(block, v)
-        tau = ctrl.get("tau", n)
+        command = ctrl.get(u, m)
         if k == steps:
             break
-        plant.set("tau", tau)
+        plant.set(u, command)
         ctrl.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
         plant.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
     plant.close()

@@ -29,7 +29,7 @@ from hypothesis import strategies as st
 import quasivel
 from helpers import DATA, builtin_dict, dump_toml
 from quasivel.cli import main
-from quasivel.studies.uncertainty import load_spec
+from quasivel.model.uncertainty import load_spec
 
 VEHICLES = sorted(p.stem for p in (DATA / "vehicles").glob("*.toml"))
 SCENARIOS = sorted(p.stem for p in (DATA / "scenarios").glob("*.toml"))

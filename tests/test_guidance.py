@@ -22,6 +22,7 @@ from quasivel.errors import ConfigError
 from quasivel.guidance import ReferenceModel, outer_loop, setpoint, waypoints
 from quasivel.guidance.kernel import outer_loop_row, reference_model_table
 from quasivel.guidance.metrics import position_metrics, track_errors
+from quasivel.guidance.outer_loop import pose_error
 from quasivel.guidance.reference_model import tabulate
 from quasivel.model.kinematics import J
 from quasivel.sim.numpy_loop import simulate_numpy
@@ -319,7 +320,6 @@ def test_a_trajectory_file(tmp_path):
 @pytest.mark.parametrize("args, path", [
     (["codegen", "rexrov_square", "--out", "{tmp}/c"], "quasivel codegen"),
     (["fmu", "bluerov2_station_keeping", "--part", "controller", "--out", "{tmp}/c.fmu"], "the controller FMU"),
-    (["sweep", "bluerov2_lawnmower", "--samples", "2", "--seed", "1", "--out", "{tmp}/s.sqlite"], "quasivel sweep"),
     (["robust-bound", "bluerov2_station_keeping", "--out", "{tmp}/r.toml"], "quasivel robust"),
 ])
 def test_paths_without_guidance_refuse_in_one_line(tmp_path, args, path):
@@ -330,17 +330,35 @@ def test_paths_without_guidance_refuse_in_one_line(tmp_path, args, path):
     res = CliRunner().invoke(main, [a.format(tmp=tmp_path) for a in args])
     assert res.exit_code != 0
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and path in lines[0] and "pose reference" in lines[0], res.output
-    # the key named is the first feature refused: the FMU also refuses the station keeping's thrusters
-    assert ("reference.type" if path != "the controller FMU" else "actuators") in lines[0], res.output
+    assert len(lines) == 1 and path in lines[0] and "pose reference" in lines[0] and "reference.type" in lines[0], \
+        res.output
 
 
-def test_real_time_law_and_batch_refuse_a_pose_reference():
+def test_real_time_law_and_the_vectorized_batch_refuse_a_pose_reference():
     sc = qv.load_scenario("bluerov2_station_keeping")
     with pytest.raises(ConfigError, match="RealTimeLaw does not carry a pose reference"):
         qv.RealTimeLaw.from_scenario(sc)
-    with pytest.raises(ConfigError, match="the scalar batch engine .*does not carry a pose reference"):
-        qv.simulate_batch(sc, [sc.plant, sc.plant])
+    with pytest.raises(ConfigError, match="the vectorized batch engine .*does not carry a pose reference"):
+        qv.simulate_batch(sc, [sc.plant, sc.plant], engine="soa")
+
+
+@pytest.mark.parametrize("name", ["bluerov2_station_keeping", "bluerov2_lawnmower", "rexrov_square"])
+def test_the_batch_runs_the_cascade_as_the_single_run(name, monkeypatch):
+    """The scalar batch (what sweep, tune and the certificate run on) carries a pose reference: the same
+    final state to the bit, and the final pose error against the reference model's last pose."""
+    monkeypatch.setenv("QUASIVEL_BATCH_ENGINE", "auto")  # auto: the cascade goes to the scalar engine
+    sc, o = _short(name, 8.0)
+    sc.options.update(o)
+    r = sc.simulate()
+    b = qv.simulate_batch(sc, [sc.plant, sc.plant])
+    assert b.metadata["engine"] == "scalar" and list(b.status) == ["ok", "ok"]
+    n = sc.plant.dof
+    final = np.concatenate([r.eta[-1], r.nu[-1], r.z[-1]])
+    np.testing.assert_array_equal(b.final_state[0], final)
+    np.testing.assert_array_equal(b.final_state[1], final)
+    e = pose_error(r.eta[-1], r.eta_d[-1])
+    np.testing.assert_allclose(b.metrics["final_position_error"][0], e, rtol=0, atol=1e-12)
+    assert b.metrics["final_position_error"].shape == (2, n)
 
 
 def test_the_outer_loop_gain_rule_of_the_docs():

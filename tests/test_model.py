@@ -194,7 +194,7 @@ def test_a_given_weight_does_not_silently_survive_a_new_mass():
 def test_uncertainty_draw_of_mass_moves_a_derived_buoyancy_as_scaled_does():
     """The `mass` range changes m and W by one factor; a derived B = W follows W as in Vehicle.scaled
     (docs/sweeps.md; issue 11: the case-2 box keeps the airship neutrally buoyant)."""
-    from quasivel.studies.uncertainty import Range, UncertaintySpec
+    from quasivel.model.uncertainty import Range, UncertaintySpec
 
     v = qv.load_vehicle("airship_as500")
     p, params, status = UncertaintySpec(mass=Range(0.3)).sample(v, np.random.default_rng(3))

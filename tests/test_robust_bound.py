@@ -19,7 +19,7 @@ import quasivel as qv
 from quasivel.studies import robust
 from quasivel.studies import sweep as sw
 from quasivel.studies import sweep_results as swr
-from quasivel.studies.uncertainty import (MAX_VERTICES, Interval, Range, UncertaintySpec, load_spec, parse_spec,
+from quasivel.model.uncertainty import (MAX_VERTICES, Interval, Range, UncertaintySpec, load_spec, parse_spec,
                                   spec_from_mapping)
 
 from helpers import builtin_dict, write

@@ -17,7 +17,7 @@ import quasivel as qv
 from quasivel.cli import main
 from quasivel.errors import ConfigError
 from quasivel.sim import scenario_tables, scenarios
-from quasivel.studies.uncertainty import PARAMETERS, parse_spec, spec_from_mapping
+from quasivel.model.uncertainty import PARAMETERS, parse_spec, spec_from_mapping
 
 ROOT = Path(__file__).parents[1]
 CASE3 = {"vehicle": "underwater_250", "t_final": 1.0, "dt": 0.01,
@@ -465,30 +465,35 @@ def test_sweep_gives_each_run_its_current_and_sensors(monkeypatch):
     spec = parse_spec("mass=0.1,current_speed=0..2,noise_nu=0.5")
     laws = (sc.controller, sc.controller_for("slotine_li"))
     ctx = sweep._Context(sc, spec, 5, ("gvc", "slotine_li"), laws, 0.01, 1.0)
-    seen = {}
+    calls = []
 
     def fake_batch(scenario, plants, controllers, dt, t_final, **kw):
-        seen.update(kw, plants=plants)
+        calls.append(dict(kw, plants=plants, controllers=controllers))
         B = len(plants)
         return type("R", (), {"status": np.array(["ok"] * B), "steps": np.full(B, 100), "quantity": None,
+                              "metadata": {"engine": "scalar"},
                               "metrics": {**{m: np.zeros(B) for m in SCALAR_METRICS},
                                           **{m: np.zeros((B, 6)) for m in AXIS_METRICS}}})()
 
     monkeypatch.setattr(sweep, "simulate_batch", fake_batch)
     rows = sweep._run_chunk(ctx, [3, 4])
-    envs, sens = seen["environments"], seen["sensors"]
-    assert len(envs) == len(sens) == len(seen["plants"]) == 4
-    assert envs[0] is envs[1] and envs[2] is envs[3]  # one draw per sample, for every controller
-    params = [json.loads(r[6]) for r in rows]
-    for b, p in zip((0, 0, 2, 2), params):
+    assert len(calls) == 2  # one batch per controller, each with one run per sample
+    assert [c["controllers"] for c in calls] == [[laws[0]] * 2, [laws[1]] * 2]
+    envs, sens = calls[0]["environments"], calls[0]["sensors"]
+    assert len(envs) == len(sens) == len(calls[0]["plants"]) == 2
+    assert calls[1]["environments"] == envs and calls[1]["sensors"] == sens  # the same draws for every controller
+    params = [json.loads(r[6]) for r in rows]  # rows: sample-major, each controller
+    assert params[0] == params[1] and params[2] == params[3]
+    for b, p in zip((0, 0, 1, 1), params):
         assert np.allclose(envs[b].velocity, [0.5 * p["current_speed"], 0, 0])
         assert np.allclose(sens[b].noise_nu, 0.01 * p["noise_nu"]) and "mass" in p
     assert params[0] != params[2]
+    assert all(r[7] == "scalar" for r in rows)  # the engine that ran each row
     again = sweep._conditions(ctx, 4)  # the same draws from (seed, sample), in any order or chunk
-    assert np.allclose(again[0].velocity, envs[2].velocity) and again[1].seed == sens[2].seed
-    seen.clear()
+    assert np.allclose(again[0].velocity, envs[1].velocity) and again[1].seed == sens[1].seed
+    calls.clear()
     sweep._run_chunk(sweep._Context(sc, parse_spec("mass=0.1"), 5, ("gvc",), laws[:1], 0.01, 1.0), [0])
-    assert "environments" not in seen and "sensors" not in seen  # nothing varied: the scenario's own
+    assert "environments" not in calls[0] and "sensors" not in calls[0]  # nothing varied: the scenario's own
 
 
 def test_cybership2_published_is_refused_only_where_its_damping_fails():

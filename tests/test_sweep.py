@@ -23,7 +23,7 @@ from quasivel.studies import sweep_results as swr
 from quasivel.cli import _Group
 from quasivel.studies.sweep_cli import sweep as sweep_cmd
 from quasivel.studies.sweep_cli import sweep_report as sweep_report_cmd
-from quasivel.studies.uncertainty import DEFAULT_SPEC, Range, UncertaintySpec, load_spec, parse_spec
+from quasivel.model.uncertainty import DEFAULT_SPEC, Range, UncertaintySpec, load_spec, parse_spec
 
 # Small and fast: 36 samples x 2 laws, 5 s at dt = 0.05 s.
 SCENARIO, N, SEED, DT, T_FINAL = "case2", 36, 7, 0.05, 5.0
@@ -325,3 +325,20 @@ def test_rerun_reproduces_the_stored_metrics(reference):
     env = swr.error_envelopes(t, max_runs=10)
     assert set(env) == {"gvc", "slotine_li"}
     assert all(e.runs == 10 and e.mismatches == 0 and e.values.shape == (3, len(e.t), 6) for e in env.values())
+
+
+def test_a_laws_rows_do_not_depend_on_the_other_controllers_and_name_their_engine(tmp_path, monkeypatch):
+    """Issue 17: on the default engine (auto), `--controllers gvc,pid` runs the GVC rows on the
+    vectorized kernel as `gvc` alone does (the PID, which it does not carry, on the scalar one): the
+    GVC rows of both sweeps are equal to the bit, and each row names the engine that ran it."""
+    monkeypatch.setenv("QUASIVEL_BATCH_ENGINE", "auto")
+    sc = qv.load_scenario("case3")
+    args = dict(dt=0.01, t_final=2.0, progress=False)
+    sw.run_sweep(sc, 6, 3, DEFAULT_SPEC, tmp_path / "gvc.sqlite", controllers=["gvc"], **args)
+    sw.run_sweep(sc, 6, 3, DEFAULT_SPEC, tmp_path / "both.sqlite", controllers=["gvc", "pid"], **args)
+    alone, both = swr.read_sweep(tmp_path / "gvc.sqlite"), swr.read_sweep(tmp_path / "both.sqlite")
+    g = both.controller == "gvc"
+    assert set(alone.engine) == {"vectorized"} and set(both.engine[g]) == {"vectorized"}
+    assert set(both.engine[~g]) == {"scalar"}
+    for m in ("iae", "ise", "rms_last_10s", "final_error"):
+        np.testing.assert_array_equal(alone.metrics[m], both.metrics[m][g])

@@ -197,3 +197,25 @@ def test_a_scenario_plant_override_takes_thruster_and_damping_tables():
     v = _rov().replace(thrusters=[dict(position=list(p), direction=list(t), f_min=-1.0, f_max=1.0)
                                   for p, t in BLUEROV2])
     assert len(v.thrusters) == 8 and v.thrusters[7].name == "T8"
+
+
+def test_the_allocation_residual_is_what_the_allocation_alone_could_not_deliver():
+    """Issue 17: thruster saturation has its own figure: the fraction of the time a thruster is at a
+    bound and max |tau_cmd - T f_cmd| (the allocation; the lag is not in it), from the vehicle's T."""
+    import dataclasses
+
+    import quasivel as qv
+    from quasivel.sim.references import constant
+
+    sc = qv.load_scenario("bluerov2_current")
+    T = qv.load_vehicle("bluerov2_heavy").thruster_matrix
+    easy = sc.simulate(t_final=10.0)
+    hard = dataclasses.replace(sc, reference=constant([1.5, 0.0, 0.0, 0.0, 0.0, 0.0])).simulate(t_final=10.0)
+    for r in (easy, hard):
+        s = r.thruster_summary()
+        gap = np.abs(r.tau_cmd - r.thrust_cmd @ T.T).max(axis=0)
+        assert list(s["allocation_residual"]) == list(r.tau_labels)
+        np.testing.assert_allclose(list(s["allocation_residual"].values()), gap, rtol=0, atol=1e-9)
+    assert max(easy.thruster_summary()["allocation_residual"].values()) < 1e-9  # the QP delivers it exactly
+    s = hard.thruster_summary()
+    assert s["allocation_residual"]["X"] > 1.0 and s["thruster_saturated_fraction"] > 0.1

@@ -584,7 +584,7 @@ def _one_line_cli_error(r, *words):
 
 def test_binary_file_as_vehicle_scenario_or_uncertainty_is_one_config_error(tmp_path):
     """Row: a binary or non-UTF-8 file was a UnicodeDecodeError traceback."""
-    from quasivel.studies.uncertainty import load_spec
+    from quasivel.model.uncertainty import load_spec
 
     path = tmp_path / "blob.toml"
     path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe" + "mass = 1 # caf\u00e9".encode("latin-1"))

@@ -70,7 +70,7 @@ _ALL = frozenset(FEATURES)
 _OTHER_LAWS = frozenset({"law_pid", "law_smc", "law_computed_torque"})
 #: What belongs to the plant: on a path that is the law alone, the vehicle gives it.
 _PLANT_SIDE = frozenset({"current", "thruster_dynamics", "sensor_noise", "sensor_bias", "sensor_delay"})
-_BATCH = _ALL - {"pose_reference"}
+_BATCH = _ALL
 #: The vectorized kernel: the law (28) (gvc, slotine_li) with (37), E6/H3/V3, and a current, thrusters and
 #: sensors in 6 DOF (:func:`quasivel.sim._kernel_soa.soa_supported` is the kernel's own statement of it).
 _VECTORIZED = frozenset({"current", "thrusters", "thruster_dynamics", "sensor_noise", "sensor_bias",

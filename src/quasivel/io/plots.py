@@ -146,7 +146,9 @@ def plot_thrust(result, description=None):
     """The actual thrust f_i(t) of each thruster (N), one panel per thruster, its bounds dashed.
 
     Each panel's title gives the thruster's name and its share of the time at a bound
-    (:meth:`quasivel.Result.thruster_summary`).
+    (:meth:`quasivel.Result.thruster_summary`); the figure's title the share of the time any
+    thruster is at a bound and the largest ``|tau_cmd - T f_cmd|``, what the allocation alone
+    could not deliver.
 
     Parameters
     ----------
@@ -157,7 +159,8 @@ def plot_thrust(result, description=None):
     """
     f = np.asarray(result.thrust, dtype=float)
     k = f.shape[1]
-    info = result.thruster_summary()["thrusters"]
+    summary = result.thruster_summary()
+    info = summary["thrusters"]
     step = max(1, len(result.t) // MAX_POINTS)
     t, f = result.t[::step], f[::step]
     cols = 2 if k > 4 else 1
@@ -165,7 +168,7 @@ def plot_thrust(result, description=None):
     fig = Figure(figsize=(7.5 if cols == 1 else 10.0, 1.2 + 1.6 * rows))
     FigureCanvasAgg(fig)
     axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, squeeze=False)).T.ravel()
-    fig.subplots_adjust(left=0.1, right=0.97, top=1 - 0.9 / (1.2 + 1.6 * rows), bottom=0.45 / (1.2 + 1.6 * rows),
+    fig.subplots_adjust(left=0.1, right=0.97, top=1 - 1.1 / (1.2 + 1.6 * rows), bottom=0.45 / (1.2 + 1.6 * rows),
                         hspace=0.55, wspace=0.25)
     for i, ax in enumerate(axes):
         if i >= k:
@@ -185,6 +188,12 @@ def plot_thrust(result, description=None):
         axes[last].set_xlabel("time t [s]")
         axes[last].xaxis.set_tick_params(labelbottom=True)
     _suptitle(fig, result, "thrust", description)
+    line = f"any thruster at a bound {100 * summary['thruster_saturated_fraction']:.3g} % of the time"
+    if "allocation_residual" in summary:
+        worst = max(summary["allocation_residual"].items(), key=lambda kv: kv[1])
+        unit = _TAU_UNITS[result.dof][list(summary["allocation_residual"]).index(worst[0])]
+        line += f"; largest |tau_cmd - T f_cmd| (the allocation alone): {worst[1]:.3g} {unit} in {worst[0]}"
+    fig.suptitle(fig._suptitle.get_text() + "\n" + line, fontsize=9.5)
     return fig
 
 

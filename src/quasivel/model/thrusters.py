@@ -76,7 +76,8 @@ class Thruster:
                 raise ConfigError(f"must be 3 finite numbers, got {getattr(self, key)!r}", key=key)
             a.setflags(write=False)
             set_(key, a)
-        norm = float(np.linalg.norm(self.direction))
+        with np.errstate(over="ignore"):  # a huge component: |d| = inf, refused below
+            norm = float(np.linalg.norm(self.direction))
         if abs(norm - 1.0) > _UNIT_TOL:
             raise ConfigError(f"must be a unit vector (|d| = 1 within {_UNIT_TOL:g}), got |d| = {norm:.9g}",
                               key="direction")

@@ -20,9 +20,10 @@ import numpy as np
 from . import _kernel, _kernel_soa, _structures
 from .. import features
 from ..control.base import LawController
-from ..guidance.references import refuse_pose
+from ..guidance.outer_loop import pose_error
+from ..guidance.references import PoseReference
 from ..errors import ConfigError
-from .simulate import DivergenceBounds, _initial_state, _steps, plant_arrays, quantity_name
+from .simulate import DivergenceBounds, _initial_state, _steps, plant_arrays, quantity_name, reference_arrays
 from ..model.vehicle import Vehicle
 
 __all__ = ["BatchResult", "simulate_batch", "pack_batch", "run_packed", "PackedBatch", "STATUS"]
@@ -59,7 +60,8 @@ class BatchResult:
         ``saturated_fraction``, ``final_error``, ``tau_variation`` (the chattering measure,
         :func:`quasivel.sim.metrics.tau_variation`), ``max_abs_s_xi_last_10s``, ``max_abs_z``; scalars of shape (B,):
         ``final_lyapunov``, ``max_lyapunov``. Computed on every step (nan for
-        runs that did not finish).
+        runs that did not finish). With a pose reference also ``final_position_error`` (B, n):
+        ``eta - eta_d`` at the end (angles wrapped), the reference model's pose at the last tick.
     metadata : dict
         The batch's dt, horizon and the like; ``"engine"`` names the engine that ran it
         (``"vectorized"`` or ``"scalar"``).
@@ -127,7 +129,7 @@ def _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags, active=()) -> bool:
         raise ConfigError(f"must be one of {', '.join(ENGINES)}, got {engine!r}", key=source)
     if engine == "scalar":
         return False
-    supported = _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, flags)
+    supported = "pose_reference" not in active and _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, flags)
     if engine == "soa" and not supported:
         missing = [f for f in active if features.cell("batch_vectorized", f) == "no"]
         if missing:
@@ -210,8 +212,6 @@ def pack_batch(
     if scenario is not None:
         features.check("batch_scalar", scenario, controllers[0])
         active = features.active(scenario, controllers[0])
-    refuse_pose(reference, "the batch engine (simulate_batch; quasivel sweep, tune and certificate run on it)",
-                getattr(scenario, "source", None))
     if len(plants) != len(controllers):
         raise ConfigError(f"{len(plants)} plants but {len(controllers)} controllers")
     B = len(plants)
@@ -229,6 +229,7 @@ def pack_batch(
         raise ConfigError("the plants of a batch must move in one plane", key="plants")
     v = _kernel.variant(n, plane, attitude)
     x0 = _initial_state(n, opts.get("eta0"), opts.get("nu0"), None, check_pitch=v != _kernel.Q6)
+    eta_start = x0[:n].copy()
     LIM = DivergenceBounds.for_batch(plants, controllers, reference, x0, opts["t_final"])
     if v == _kernel.Q6:
         x0 = _structures.quaternion_state(x0)
@@ -253,11 +254,26 @@ def pack_batch(
     SENS = _kernel.Sens(np.stack([s.noise for s in ss]), np.array([s.delay for s in ss], dtype=np.int64))
     flags = _structures.loop_flags(opts.get("integrator", "continuous"), opts.get("current_feedforward", False),
                                    sens[0], envs[0])
-    return PackedBatch(X, 0.0, dt_, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, reference.kernel_arrays(),
+    return PackedBatch(X, 0.0, dt_, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags,
+                       _reference_arrays(reference, eta_start, ss, dt_, n_steps, hold, v == _kernel.Q6),
                        np.zeros((B, _kernel.metrics_size(n))), np.zeros(B, dtype=np.int64),
                        np.zeros(B, dtype=np.int64), LIM, np.zeros((B, 2)), v, plane,
                        {"n_runs": B, "dt": opts["dt"], "t_final": opts["t_final"], "control_period": hold * opts["dt"],
                         "scenario": getattr(scenario, "name", None), "features": list(active)})
+
+
+def _reference_arrays(reference, eta_start, ss, dt, n_steps, hold, quaternion):
+    """The kernel's reference structure, one for the batch; a pose reference's model starts at the first
+    measurement, as in a single run, which must then be the same for every run."""
+    if not isinstance(reference, PoseReference):
+        return reference.kernel_arrays()
+    n = reference.dof
+    firsts = [_structures.first_measurement(eta_start, s.noise[0, :n] if s.noise.shape[0] else None, quaternion)
+              for s in ss]
+    if any(not np.array_equal(firsts[0], f) for f in firsts[1:]):
+        raise ConfigError("a batch of a pose reference needs one first measurement for every run (the same "
+                          "initial pose and sensors): its reference model starts there", key="sensors")
+    return reference_arrays(reference, firsts[0], dt, n_steps, hold, hold)[0]
 
 
 def run_packed(pb: PackedBatch, engine: str | None = None, chunk: int = 16) -> bool:
@@ -273,7 +289,8 @@ def run_packed(pb: PackedBatch, engine: str | None = None, chunk: int = 16) -> b
         Runs per parallel work item of the scalar engine.
     """
     X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, LIM, INFO, v = pb[:19]
-    vectorized = _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags, pb.meta.get("features", ()))
+    active = tuple(pb.meta.get("features", ())) + (("pose_reference",) if ref.pose.shape[0] else ())
+    vectorized = _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags, active)
     with _KERNEL_LOCK:
         if vectorized:
             _kernel_soa.run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status,
@@ -369,11 +386,15 @@ def simulate_batch(
                 INFO[b, 0] = index
     stopped = status != _kernel.OK
     MT[stopped] = np.nan
+    metrics = _unpack_metrics(MT, n)
+    if pb.ref.pose.shape[0]:  # a pose reference: the pose error at the end, against the last tick's eta_d
+        metrics["final_position_error"] = pose_error(X[:, :n], pb.ref.pose[-1, :n])
+        metrics["final_position_error"][stopped] = np.nan
     return BatchResult(
         status=np.array([STATUS[int(s)] for s in status]),
         steps=steps,
         final_state=X,
-        metrics=_unpack_metrics(MT, n),
+        metrics=metrics,
         stopped_at=steps * float(meta["dt"]),
         quantity=np.array([(quat_names.get(b) or quantity_name(n, int(q), plane)) if s else ""
                            for b, (q, s) in enumerate(zip(INFO[:, 0], stopped))]),

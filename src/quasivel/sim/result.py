@@ -221,9 +221,12 @@ class Result:
             the "energy" of issue 8, honestly an impulse; proportional to the energy only for a
             thruster whose power is proportional to its thrust), ``integral_f_squared`` (∫f² dt,
             N² s), ``time_saturated`` (s) and ``saturated_fraction`` (time saturated over the
-            run's duration; None for a thruster without bounds in the metadata); and
+            run's duration; None for a thruster without bounds in the metadata);
             ``"thruster_saturated_fraction"``: the fraction of the time in which any thruster is
-            at a bound.
+            at a bound; and, where the metadata has the thrusters' columns of T,
+            ``"allocation_residual"``: per axis the largest ``|tau_cmd - T f_cmd|`` (N, N m), what the
+            allocation alone could not deliver (the thrusters' lag is not in it; ``saturated_fraction``
+            of the metrics compares tau_cmd with its clipped value only).
         """
         if self.thrust is None:
             return {}
@@ -252,7 +255,12 @@ class Result:
                 row["saturated_fraction"] = row["time_saturated"] / duration if duration > 0 else 0.0
             rows.append(row)
         frac = float(np.sum(h[any_sat])) / duration if duration > 0 else 0.0
-        return {"thrusters": rows, "thruster_saturated_fraction": frac}
+        out = {"thrusters": rows, "thruster_saturated_fraction": frac}
+        if info and all("column" in d for d in info) and self.thrust_cmd is not None:
+            T = np.array([d["column"] for d in info], dtype=float).T
+            gap = np.abs(np.asarray(self.tau_cmd, dtype=float) - np.asarray(self.thrust_cmd, dtype=float) @ T.T)
+            out["allocation_residual"] = {k: float(v) for k, v in zip(self.tau_labels, gap.max(axis=0))}
+        return out
 
     def to_csv(self, path) -> Path:
         """Write the trajectory (header ``t,x,...,L,K1,...,Kn``; tau applied) to a CSV file.

@@ -366,7 +366,7 @@ def scenario_from_dict(data: dict[str, Any], *, source: str | None = None, name:
             raise ConfigError(exc.problem, source=source, key=exc.key) from None
     uncertainty = None
     if spec.uncertainty is not None:
-        from ..studies.uncertainty import spec_from_mapping
+        from ..model.uncertainty import spec_from_mapping
 
         uncertainty = spec_from_mapping(spec.uncertainty, source=source, prefix="uncertainty")
     scenario = Scenario(

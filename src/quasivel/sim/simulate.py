@@ -351,7 +351,9 @@ def _feature_metadata(plant, plane, attitude, flags, environment, actuators, sen
         meta["sensors"] = plain(sensors)
     if actuators is not None:
         meta["actuators"] = plain(actuators)
-        meta["thrusters"] = [{"name": th.name, "f_min": th.f_min, "f_max": th.f_max} for th in plant.thrusters]
+        T = np.asarray(plant.thruster_matrix, dtype=float)
+        meta["thrusters"] = [{"name": th.name, "f_min": th.f_min, "f_max": th.f_max, "column": T[:, i].tolist()}
+                             for i, th in enumerate(plant.thrusters)]
     return meta
 
 

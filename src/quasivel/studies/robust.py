@@ -12,7 +12,7 @@ The robust law adds ``beta_i sat(s_xi_i / phi_i)`` to ``pi_i``; outside the boun
 layer ``L_dot <= -sum_i (beta_i - |delta_i|) |s_xi_i| - s^T (D + K_D_hat) s - z^T Lambda k_I z``,
 so ``beta_i >= max |delta_i|`` over the plants of the box and the states the closed loop
 visits gives the decrease the theorem needs. :func:`robust_bound` computes that maximum:
-over the vertices and random samples of an :class:`~quasivel.studies.uncertainty.UncertaintySpec`
+over the vertices and random samples of an :class:`~quasivel.model.uncertainty.UncertaintySpec`
 (plants), and over a set of states (the reference's ``nu_d(t)``, ``nu_d_dot(t)`` on
 ``[0, t_final]``, an :class:`ErrorBall` of ``nu~`` and ``z``, the attitudes ``phi``,
 ``theta``): vectorized NumPy over many candidate states, then local refinement
@@ -38,7 +38,7 @@ from ..guidance.references import refuse_pose
 from ..model.kinematics import PITCH_SINGULARITY_MARGIN
 from .robust_terms import (box_maximum, coriolis_times, corner_factors, damping_times, delta_terms,
                            entry_partials, restoring_many)
-from .uncertainty import DEFAULT_SPEC, UncertaintySpec, load_spec
+from ..model.uncertainty import DEFAULT_SPEC, UncertaintySpec, load_spec
 from ..model.vehicle import Vehicle
 
 __all__ = ["ErrorBall", "WorstCase", "RobustBound", "robust_bound", "delta_terms", "coriolis_times",

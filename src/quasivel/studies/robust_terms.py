@@ -5,7 +5,7 @@ Sec. 3.2) for many states at once: :func:`delta_terms`, from the NumPy forms
 :func:`coriolis_times`, :func:`damping_times` and :func:`restoring_many` (checked against
 the per-state methods of :class:`~quasivel.model.vehicle.Vehicle` in tests/test_robust_bound.py).
 
-The entry-wise box. :meth:`UncertaintySpec.sample <quasivel.studies.uncertainty.UncertaintySpec.sample>`
+The entry-wise box. :meth:`UncertaintySpec.sample <quasivel.model.uncertainty.UncertaintySpec.sample>`
 gives every entry of a matrix its own factor (the same for ``[i, j]`` and ``[j, i]``), so the
 plants of a box form a box of ``E`` factors ``f_e`` in ``[lo_e, hi_e]`` (``E`` up to a few
 dozen), whose ``2^E`` corners cannot be listed. But for a fixed state delta is affine in the
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .uncertainty import ABSOLUTE, UncertaintySpec
+from ..model.uncertainty import ABSOLUTE, UncertaintySpec
 from ..model.vehicle import Vehicle, rigid_body_inertia
 
 __all__ = ["coriolis_times", "damping_times", "restoring_many", "restoring_from", "restoring_coefficients",

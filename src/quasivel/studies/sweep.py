@@ -1,7 +1,7 @@
 """Monte Carlo robustness sweeps: many perturbed plants, one resumable SQLite file.
 
 :func:`run_sweep` draws ``samples`` plants from an
-:class:`~quasivel.studies.uncertainty.UncertaintySpec` around a scenario's plant (or, with
+:class:`~quasivel.model.uncertainty.UncertaintySpec` around a scenario's plant (or, with
 ``around = "model"``, around its controller's model), runs
 each under one or more controllers that keep the scenario's model (law (34) of
 Herman & Adamski 2017, with ``M_hat`` the nominal M), and writes one row per run
@@ -48,7 +48,7 @@ from ..errors import ConfigError, GainError, QuasivelError
 from ..sim.scenarios import Scenario, load_scenario
 from ..sim.simulate import _steps
 from .sweep_store import AXIS_METRICS, SCALAR_METRICS, SCHEMA_VERSION
-from .uncertainty import UncertaintySpec, load_spec
+from ..model.uncertainty import UncertaintySpec, load_spec
 
 __all__ = [
     "SweepSummary", "run_sweep", "sweep_controller", "load_sweep_scenario", "limit_worker_threads",
@@ -182,7 +182,12 @@ def _stop_reason(res, b: int) -> str | None:
 
 
 def _run_chunk(ctx: _Context, samples: Sequence[int]) -> list[tuple]:
-    """Draw the plants of ``samples``, run them under every controller in one batch, return DB rows."""
+    """Draw the plants of ``samples``, run them under each controller in a batch of its own, return DB rows.
+
+    One batch per controller: each law's runs go to the engine that carries it (the vectorized kernel
+    for the law (28), the scalar one for the baselines), so a law's rows do not depend on which other
+    controllers the sweep has; each row records the engine that ran it.
+    """
     from threadpoolctl import threadpool_limits
 
     # one chunk at a time per process; tiny matrices (6 x 6): BLAS threads only cost
@@ -194,12 +199,12 @@ def _run_chunk(ctx: _Context, samples: Sequence[int]) -> list[tuple]:
         draws = [_draw(ctx, i) for i in samples]
         conds = [_conditions(ctx, i) for i in samples]
         valid = [k for k, (v, _, _) in enumerate(draws) if v is not None]
-        K = len(ctx.controllers)
-        res = None
+        results = []
         if valid:
-            res = simulate_batch(ctx.scenario, plants=[draws[k][0] for k in valid for _ in range(K)],
-                                 controllers=[c for _ in valid for c in ctx.controllers],
-                                 dt=ctx.dt, t_final=ctx.t_final, **_condition_lists(ctx, conds, valid, K))
+            plants = [draws[k][0] for k in valid]
+            per_run = _condition_lists(ctx, conds, valid, 1)
+            results = [simulate_batch(ctx.scenario, plants=plants, controllers=[law] * len(plants), dt=ctx.dt,
+                                      t_final=ctx.t_final, **per_run) for law in ctx.controllers]
     position = {k: j for j, k in enumerate(valid)}
     rows = []
     for k, i in enumerate(samples):
@@ -208,11 +213,12 @@ def _run_chunk(ctx: _Context, samples: Sequence[int]) -> list[tuple]:
         pjson = json.dumps({**params, **conds[k][2]}, sort_keys=True)
         for c, name in enumerate(ctx.names):
             if k not in position:
-                rows.append((int(i), name, ctx.seed, status, 0, reason, pjson,
+                rows.append((int(i), name, ctx.seed, status, 0, reason, pjson, None,
                              *([None] * len(SCALAR_METRICS)), *([None] * len(AXIS_METRICS))))
                 continue
-            b = position[k] * K + c
+            res, b = results[c], position[k]
             rows.append((int(i), name, ctx.seed, str(res.status[b]), int(res.steps[b]), _stop_reason(res, b), pjson,
+                         str(getattr(res, "metadata", {}).get("engine", "")),
                          *(_finite(res.metrics[m][b]) for m in SCALAR_METRICS),
                          *(_json(res.metrics[m][b]) for m in AXIS_METRICS)))
     return rows
@@ -408,7 +414,7 @@ def run_sweep(
     spec : UncertaintySpec, str, Path or None
         A SPEC string (``"mass=0.2,added_mass=0.3:normal"``), a TOML file with an
         ``[uncertainty]`` table, or None: the scenario's table, else
-        :data:`~quasivel.studies.uncertainty.DEFAULT_SPEC`.
+        :data:`~quasivel.model.uncertainty.DEFAULT_SPEC`.
     out_path : str or Path
         SQLite file, created (with its directory) or resumed.
     dt, t_final : float, optional

@@ -406,7 +406,7 @@ def _fmt(x: float) -> str:
 
 def _params_text(params: dict) -> str:
     """``mass ×1.041; r_g +[0.010 -0.020 0.000] m; added_mass ×[1.07 0.82 - ...]`` (``-``: a zero entry)."""
-    from .uncertainty import ABSOLUTE
+    from ..model.uncertainty import ABSOLUTE
 
     def nums(xs, digits):
         return " ".join("-" if x is None else f"{x:.{digits}f}" for x in xs)
@@ -465,7 +465,7 @@ def _markdown(table: SweepTable, envelopes: dict, note: str | None, figures: lis
               results: Path) -> str:
     import numpy as np
 
-    from .uncertainty import parse_spec
+    from ..model.uncertainty import parse_spec
 
     meta = table.meta
     names = table.controllers

@@ -22,7 +22,7 @@ from ..sim.simulate import Result, simulate_closed_loop
 from .sweep import _Context, _conditions, _draw, load_sweep_scenario, sweep_controller
 from .sweep_store import (AXIS_METRICS, RUN_COLUMNS, SCALAR_METRICS, check_sqlite, connect, model_sha256, read_meta,
                           scenario_sha256, tables)
-from .uncertainty import parse_spec
+from ..model.uncertainty import parse_spec
 
 __all__ = ["SweepTable", "Envelope", "read_sweep", "rerun", "error_envelopes"]
 
@@ -42,6 +42,9 @@ class SweepTable:
     params : list of dict
         The draws of each row's plant (see :meth:`UncertaintySpec.sample`).
     reason : list of str or None
+    engine : ndarray of str, shape (R,)
+        The batch engine that ran each row (``vectorized`` or ``scalar``; ``""`` for an invalid draw
+        or a file written before schema 4).
         Why an ``invalid`` draw is not a vehicle.
     metrics : dict of ndarray
         :data:`AXIS_METRICS`, shape (R, n), and :data:`SCALAR_METRICS`, shape (R,);
@@ -56,6 +59,7 @@ class SweepTable:
     params: list
     reason: list
     metrics: dict
+    engine: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.sample)
@@ -139,6 +143,7 @@ def read_sweep(path) -> SweepTable:
         steps=np.array([r[4] for r in rows], dtype=np.int64),
         params=[json.loads(r[col["params"]]) for r in rows],
         reason=[r[col["reason"]] for r in rows],
+        engine=np.array([r[col["engine"]] or "" for r in rows], dtype=str),
         metrics=metrics,
     )
 

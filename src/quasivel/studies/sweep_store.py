@@ -42,13 +42,13 @@ __all__ = [
 
 #: Version of the database layout, stored in ``meta`` (3: the metrics ``tau_variation``,
 #: ``max_abs_s_xi_last_10s`` and ``max_abs_z`` of the robustness certificate).
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 #: Per-axis metrics (JSON arrays of n numbers in ``runs``), as in :mod:`quasivel.sim.batch`.
 AXIS_METRICS = tuple(layout.AXIS_METRICS)
 #: Scalar metrics (REAL columns in ``runs``).
 SCALAR_METRICS = tuple(layout.SCALAR_METRICS[:2])
 #: Columns of ``runs``, in the order of the rows a chunk returns.
-RUN_COLUMNS = ("sample", "controller", "seed", "status", "steps", "reason", "params", *SCALAR_METRICS,
+RUN_COLUMNS = ("sample", "controller", "seed", "status", "steps", "reason", "params", "engine", *SCALAR_METRICS,
                *AXIS_METRICS)
 #: Meta fields that must agree for a file to be resumed, with their names in messages, checked in this
 #: order: what the command line gives, then the code and CPU (the hashes below depend on the code), then
@@ -156,8 +156,9 @@ def scenario_sha256(scenario) -> str:
 @functools.cache
 def code_identity() -> str:
     """The code a run's numbers depend on: numpy and numba versions, a hash of quasivel's computing modules
-    and the batch engine (``$QUASIVEL_BATCH_ENGINE``: the vectorized and the scalar engine agree to
-    about 1e-11 of each quantity's scale, not to the bit).
+    and the batch engine asked for (``$QUASIVEL_BATCH_ENGINE``: the vectorized and the scalar engine agree
+    to about 1e-11 of each quantity's scale, not to the bit). The engine that ran each row is in the
+    row (the ``engine`` column: ``vectorized`` or ``scalar``).
 
     Modules that only present results (:data:`_PRESENTATION`: CLI, plots, reports)
     are left out. Computed once per process.
@@ -171,7 +172,8 @@ def code_identity() -> str:
             continue
         h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
     engine = os.environ.get("QUASIVEL_BATCH_ENGINE", "auto").strip().lower() or "auto"
-    return f"numpy {np.__version__}, numba {numba.__version__}, source {h.hexdigest()[:16]}, batch engine {engine}"
+    return (f"numpy {np.__version__}, numba {numba.__version__}, source {h.hexdigest()[:16]}, "
+            f"batch engine {engine} (the engine that ran each row: its engine column)")
 
 
 @functools.cache
@@ -343,7 +345,7 @@ def _schema() -> list[str]:
     return [
         "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)",
         "CREATE TABLE IF NOT EXISTS runs (sample INTEGER NOT NULL, controller TEXT NOT NULL, seed INTEGER NOT NULL, "
-        "status TEXT NOT NULL, steps INTEGER NOT NULL, reason TEXT, params TEXT NOT NULL, "
+        "status TEXT NOT NULL, steps INTEGER NOT NULL, reason TEXT, params TEXT NOT NULL, engine TEXT, "
         f"{metric_cols}, PRIMARY KEY (sample, controller))",
     ]
 

@@ -87,7 +87,7 @@ def perturbed_plants(nominal: Vehicle, n: int, rng: np.random.Generator, spread:
     Case 2 of the paper), the added mass M_A, and the damping (D_lin and D_quad
     together). Any function ``f(nominal, n, rng)`` returning n vehicles can
     replace it (``sampler=`` of :func:`tune`), e.g. one drawing from a
-    :class:`quasivel.studies.uncertainty.UncertaintySpec`.
+    :class:`quasivel.model.uncertainty.UncertaintySpec`.
 
     Parameters
     ----------
@@ -159,12 +159,15 @@ def reference_scales(reference, t_final: float) -> np.ndarray:
     return s
 
 
-def tracking_cost(batch, scales, n_plants: int = 1, quantile: float | None = None) -> np.ndarray:
+def tracking_cost(batch, scales, n_plants: int = 1, quantile: float | None = None,
+                  position_scale: float | None = None) -> np.ndarray:
     """Cost of each candidate of a batch of ``candidates x n_plants`` runs, shape (S,).
 
     Per run ``J = mean_i ISE_i / (T s_i^2) + SATURATION_WEIGHT * mean_i saturated_fraction_i``,
     :data:`DIVERGED_COST` if the run did not finish; per candidate the mean of J
-    over its plants, or its ``quantile``.
+    over its plants, or its ``quantile``. With a pose reference (the batch reports
+    ``final_position_error``) and ``position_scale`` p, the pose error at the end adds
+    ``mean_i (e_i / p)^2`` (p: the reference's tolerance, m on the positions and rad on the angles).
 
     Parameters
     ----------
@@ -176,10 +179,14 @@ def tracking_cost(batch, scales, n_plants: int = 1, quantile: float | None = Non
         Plants per candidate.
     quantile : float, optional
         In (0, 1]; None for the mean.
+    position_scale : float, optional
+        The scale p of the pose error term (None: no such term).
     """
     T = float(batch.metadata["t_final"])
     rel = batch.metrics["ise"] / (T * np.asarray(scales, dtype=float) ** 2)
     J = np.mean(rel, axis=1) + SATURATION_WEIGHT * np.mean(batch.metrics["saturated_fraction"], axis=1)
+    if position_scale is not None and "final_position_error" in batch.metrics:
+        J = J + np.mean((batch.metrics["final_position_error"] / float(position_scale)) ** 2, axis=1)
     J = np.where((batch.status == "ok") & np.isfinite(J), J, DIVERGED_COST).reshape(-1, n_plants)
     return J.mean(axis=1) if quantile is None else np.quantile(J, quantile, axis=1)
 
@@ -208,7 +215,8 @@ class _Problem:
             controllers += [c] * len(self.plants)
         b = simulate_batch(self.scenario, list(self.plants) * len(gain_sets), controllers=controllers,
                            dt=self.dt, t_final=self.t_final)
-        J = tracking_cost(b, self.scales, len(self.plants), self.quantile)
+        J = tracking_cost(b, self.scales, len(self.plants), self.quantile,
+                          getattr(self.scenario.reference, "tolerance", None))
         J[rejected] = DIVERGED_COST
         return J
 

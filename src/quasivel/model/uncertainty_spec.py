@@ -7,7 +7,7 @@ input of a Monte Carlo robustness study of law (34) of Herman & Adamski (2017):
 the controller keeps its model (the hats of (34)) while the plant varies, and of
 the bound on the error terms of (37) (:func:`quasivel.studies.robust.robust_bound`).
 Its text forms (the SPEC grammar of the command line and the ``[uncertainty]``
-TOML table) are read by :mod:`quasivel.studies.uncertainty`, which also re-exports
+TOML table) are read by :mod:`quasivel.model.uncertainty`, which also re-exports
 everything public here.
 
 Every range is a :class:`Range` ``a`` with a distribution, or an :class:`Interval`:
@@ -64,7 +64,7 @@ import numpy as np
 
 from .._config import _short
 from ..errors import ConfigError
-from ..model.vehicle import Vehicle
+from .vehicle import Vehicle
 
 __all__ = ["Range", "Interval", "UncertaintySpec", "DEFAULT_SPEC", "DISTRIBUTIONS", "PARAMETERS", "CONDITIONS",
            "AROUND", "MAX_VERTICES"]

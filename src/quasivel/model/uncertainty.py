@@ -1,7 +1,7 @@
 """Parametric uncertainty of a vehicle: the SPEC grammar, and the public entry point.
 
 The model (:class:`Range`, :class:`Interval`, :class:`UncertaintySpec`, what each key
-changes and how a plant is drawn) lives in :mod:`quasivel.studies.uncertainty_spec` and is
+changes and how a plant is drawn) lives in :mod:`quasivel.model.uncertainty_spec` and is
 re-exported here; this module reads its text forms.
 
 On the command line a SPEC is ``key=a[:dist],key=lo..hi,...``, for example
@@ -25,7 +25,7 @@ from pathlib import Path
 
 from .. import _config
 from ..errors import ConfigError
-# the model, re-exported: `from quasivel.studies.uncertainty import ...` is its public path (ABSOLUTE, MAX_WIDTH too)
+# the model, re-exported: `from quasivel.model.uncertainty import ...` is its public path (ABSOLUTE, MAX_WIDTH too)
 from .uncertainty_spec import (ABSOLUTE, ALIASES, AROUND, CONDITIONS, DEFAULT_SPEC, DISTRIBUTIONS, MAX_VERTICES,
                                MAX_WIDTH, PARAMETERS, Interval, Range, UncertaintySpec)
 
