@@ -5,7 +5,7 @@ through ctypes on long random sequences (tests/test_codegen.py's helpers). Per s
 compared with the controller's NumPy law (the discrete integrator written here), and its thrust
 ``qv_law_thrust`` with :func:`quasivel.allocate` of that tau (NumPy, ``numpy.linalg.lstsq``: it
 shares no code with the C, which transcribes the compiled kernel) and with the compiled kernel's
-``allocate_qp`` / ``allocate_pinv``. The inputs are scaled per step over three decades so that the
+``allocate_qp`` / ``allocate_pinv``. The inputs are scaled per step over 3.2 decades so that the
 sequences (z restarted every RESET steps) hold attainable tau with every thruster inside its bounds, attainable tau with some
 thrusters on a bound, and unattainable tau.
 """
@@ -95,7 +95,7 @@ def test_c_allocation_matches_allocate_and_the_kernel(tmp_path, case):
     ctrl, h = sc.controller, control_period(sc)
     rng = np.random.default_rng(zlib.crc32(case.encode()))
     eta, nu, nu_d, nu_d_dot = _inputs(rng, n, STEPS)
-    gain = 10.0 ** rng.uniform(-2.5, 0.5, size=(STEPS, 1))  # small to far beyond what the thrusters make
+    gain = 10.0 ** rng.uniform(-2.5, 0.7, size=(STEPS, 1))  # small to far beyond what the thrusters make
     nu, nu_d, nu_d_dot = nu * gain, nu_d * gain, nu_d_dot * gain
     kernel = allocate_pinv if method == "pinv" else allocate_qp
     scale = float(np.max(np.maximum(np.abs(f_min), np.abs(f_max))))

@@ -92,7 +92,7 @@ CARRIED: dict[str, frozenset[str]] = {
     "tune": _BATCH,
     "certificate": _BATCH - _OTHER_LAWS,
     "realtime": _LAW | {"thrusters", "vertical_plane", "damping_terms"},
-    "c_code": _LAW | {"thrusters"},
+    "c_code": _LAW | {"thrusters", "vertical_plane", "damping_terms"},
     "fmu_plant": _FMU_PLANT,
     "fmu_controller": _FMU_CONTROLLER,
     "fmu_closed_loop": _FMU_CLOSED_LOOP,

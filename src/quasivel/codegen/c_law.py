@@ -2,8 +2,10 @@
 
 The generated step mirrors the compiled kernel's law (:func:`quasivel.sim._kernel.law_n`):
 ``tau_cmd = M a_r + C(nu) v_c + D(nu) v_c + g(eta) + K_D s + k_I z (+ the kind's extra term)``
-with ``s = nu~ + Lambda z``, the robust term ``Upsilon^-T (beta o sat(Upsilon^-1 s / phi))`` of
-(37) where the scenario has a ``beta``, and tau clipped to ``+-tau_max`` where it saturates.
+with ``s = nu~ + Lambda z`` (C(nu), g(eta) and the extra damping terms of D(nu) in the form of
+the controller's model, 6 DOF or either 3-DOF plane: :mod:`quasivel.codegen.c_model`), the robust
+term ``Upsilon^-T (beta o sat(Upsilon^-1 s / phi))`` of (37) where the scenario has a ``beta``,
+and tau clipped to ``+-tau_max`` where it saturates.
 Its constants are the controller's packed array (``kernel_arrays()``), cut at the offsets of
 :func:`quasivel.sim._kernel.law_layout` (the one description of that layout) into named
 ``static const`` arrays, each number printed with ``%.17g`` (it reads back to the same double).
@@ -174,6 +176,7 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     from ..sim import layout
     from .c_alloc import c_alloc
     from .c_gains import kind_name, tunable_parts
+    from .c_model import coriolis_c, damping_terms_c, has_restoring, restoring_c
     from .checks import check_controller, dissipation_bounds
     from ..guidance.references import refuse_pose
 
@@ -183,12 +186,7 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     features.check("c_code", scenario, ctrl)
     refuse_pose(scenario.reference, "quasivel codegen", scenario.source)
     n = int(ctrl.model.dof)
-    if getattr(ctrl.model, "plane", None) == "vertical":
-        raise ConfigError(f"vehicle '{ctrl.model.name}' moves in the vertical plane; the C law is generated for "
-                          "6 DOF and the horizontal plane only", source=scenario.source)
-    if np.asarray(getattr(ctrl.model, "damping_terms", np.zeros((0, 5)))).size:
-        raise ConfigError(f"vehicle '{ctrl.model.name}' has [[damping_terms]], which the C law does not include yet",
-                          source=scenario.source)
+    plane = getattr(ctrl.model, "plane", None)
     h = control_period(scenario)
     c = np.asarray(ctrl.kernel_arrays(), dtype=float)
     nn = n * n
@@ -210,7 +208,8 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     from .. import __version__
 
     origin = Path(scenario.source).name if scenario.source else f"scenario {scenario.name}"
-    tag = f"{ctrl.name} law of scenario {scenario.name}, {n} DOF"
+    form = {None: "", "horizontal": " (surge, sway, yaw)", "vertical": " (surge, heave, pitch: the vertical plane)"}
+    tag = f"{ctrl.name} law of scenario {scenario.name}, {n} DOF{form[plane if n == 3 else None]}"
     origin = f"{origin} by quasivel {__version__}"
     header = _HEADER.format(tag=tag, origin=origin, n=n, period=c_double(h), name=ctrl.name,
                             saturated=int(saturated), robust=int(robust), k=k, allocation=int(k > 0),
@@ -224,7 +223,7 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
         c_array("qv_D_quad", c[2 * nn:3 * nn], "quadratic damping D_quad, D[i][j] = D_lin[i][j] + D_quad[i][j] |nu_j|"),
         c_array("qv_K_D", c[KD:KD + nn], "velocity gain K_D (Upsilon^-T k_D Upsilon^-1 of (27) for gvc), row-major"),
         *([c_array("qv_hydro", c[H:H + 8], "[W, B (N), r_g (m, 3), r_b (m, 3)] for g(eta) (Fossen 2011, eq. 4.6)",
-                  per_line=4)] if n == 6 else []),
+                  per_line=4)] if has_restoring(n, plane) else []),
         c_array("qv_k_I", c[KI:KI + n], "integral gain k_I of (13)/(28) (K_I of a PID)"),
         c_array("qv_Lambda", c[LAM:LAM + n], "Lambda of nu_r = nu_d + Lambda z (15)"),
         c_array("qv_tau_max", tau_max, "actuator limits (N, N m); HUGE_VAL: the axis is not saturated"),
@@ -236,8 +235,11 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
                                                "Upsilon^-1 s"),
     ])
     on = alloc is not None
+    # the model's extra damping terms, none for a model-free PID (as the kernel's LawX and RealTimeLaw)
+    terms = np.zeros((0, 5)) if kind == layout.PID else getattr(ctrl.model, "damping_terms", np.zeros((0, 5)))
     source = _SOURCE.format(tag=tag, origin=origin, data=data, kind=kinds[kind], robust=int(robust),
-                            coriolis=_CORIOLIS[n], restoring=_RESTORING if n == 6 else "",
+                            coriolis=coriolis_c(n, plane), restoring=restoring_c(n, plane),
+                            terms=damping_terms_c(terms, ctrl.model.labels),
                             alloc=alloc.source if on else "", member=_F_MEMBER if on else "",
                             init=_F_INIT if on else "", thrust=_THRUST_ON if on else _THRUST_OFF,
                             allocate=_F_ALLOCATE if on else "")
@@ -363,40 +365,6 @@ _F_ALLOCATE = """\
             s->f[j] = f_new[j];
     }
 """
-_CORIOLIS = {
-    6: """\
-    /* C v = [v2 x a1, v1 x a1 + v2 x a2], a = M nu (Fossen 2011, Thm. 3.2) */
-    out[0] = v[4] * a[2] - v[5] * a[1];
-    out[1] = v[5] * a[0] - v[3] * a[2];
-    out[2] = v[3] * a[1] - v[4] * a[0];
-    out[3] = v[1] * a[2] - v[2] * a[1] + v[4] * a[5] - v[5] * a[4];
-    out[4] = v[2] * a[0] - v[0] * a[2] + v[5] * a[3] - v[3] * a[5];
-    out[5] = v[0] * a[1] - v[1] * a[0] + v[3] * a[4] - v[4] * a[3];
-""",
-    3: """\
-    /* 3 DOF (u, v, r), a = M nu */
-    out[0] = -a[1] * v[2];
-    out[1] = a[0] * v[2];
-    out[2] = a[1] * v[0] - a[0] * v[1];
-""",
-}
-
-_RESTORING = """\
-    {
-        /* + g(eta) (Fossen 2011, eq. 4.6) */
-        const double sphi = sin(eta[3]), cphi = cos(eta[3]), sth = sin(eta[4]), cth = cos(eta[4]);
-        const double W = qv_hydro[0], B = qv_hydro[1], WB = W - B;
-        const double xg = qv_hydro[2], yg = qv_hydro[3], zg = qv_hydro[4];
-        const double xb = qv_hydro[5], yb = qv_hydro[6], zb = qv_hydro[7];
-        tc[0] += WB * sth;
-        tc[1] += -WB * cth * sphi;
-        tc[2] += -WB * cth * cphi;
-        tc[3] += -(yg * W - yb * B) * cth * cphi + (zg * W - zb * B) * cth * sphi;
-        tc[4] += (zg * W - zb * B) * sth + (xg * W - xb * B) * cth * cphi;
-        tc[5] += -(xg * W - xb * B) * cth * sphi - (yg * W - yb * B) * sth;
-    }
-"""
-
 _SOURCE = """\
 /* qv_law.c: the {tag}, generated by `quasivel codegen` from {origin}.
  * The law of quasivel.sim._kernel.law_n; do not edit (regenerate). Build: cc -std=c99 -O2 -c qv_law.c (link -lm).
@@ -514,7 +482,7 @@ int qv_law_step(qv_law *s, const double eta[QV_N], const double nu[QV_N],
             acc += (qv_D_lin[i * QV_N + j] + qv_D_quad[i * QV_N + j] * fabs(nu[j])) * v_c[j];
         tc[i] += acc;
     }}
-{restoring}    if (qv_robust) {{  /* beta o sat(s_xi / phi), s_xi = Upsilon^-1 s */
+{terms}{restoring}    if (qv_robust) {{  /* beta o sat(s_xi / phi), s_xi = Upsilon^-1 s */
         for (j = 0; j < QV_N; ++j) {{
             double sx = 0.0, r;
             int k;
