@@ -5,7 +5,7 @@ from the commanded thrust ``f_cmd`` to the delivered thrust ``f`` (``time_consta
 rate limit and its bounds, applied once per RK4 step, then ``tau = T f`` with the thruster
 configuration matrix T (n x k). The arithmetic is the compiled simulator's
 (:func:`quasivel.sim._kernel_blocks.thrust_update`, its constants from
-:func:`quasivel.sim._structures.act_structure`: ``alpha = exp(-dt / T_c)``, the rate limit
+:func:`quasivel.sim.layout.act_structure`: ``alpha = exp(-dt / T_c)``, the rate limit
 times dt), so that the FMUs deliver the thrust ``quasivel run`` does. The contract::
 
     #define QVT_N 6     /* degrees of freedom */
@@ -57,7 +57,7 @@ def c_thrusters(plant, actuators, dt: float) -> CThrusters:
         The RK4 step (s): the lag and the rate limit are applied once per step.
     """
     from .. import __version__
-    from ..sim._structures import act_structure
+    from ..sim.layout import act_structure
 
     act = act_structure(plant, actuators, dt)
     n, k = act.T.shape
