@@ -109,6 +109,10 @@ def _rel(a, b) -> float:
     return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
 
 
+def r_pose(sc) -> bool:
+    return type(sc.reference).__name__ == "PoseReference"
+
+
 def _discrete(sc):
     return dataclasses.replace(sc, options={**sc.options, "integrator": "discrete"})
 
@@ -238,7 +242,19 @@ def _ticks(sc):
 
 
 def run_realtime(sc, tmp: Path) -> float:
-    """RealTimeLaw at each logged tick's state against the kernel's commanded tau there."""
+    """RealTimeLaw at each logged tick's state against the kernel's commanded tau there (with a pose
+    reference, PoseLaw: the outer loop and the reference model ticked before the law)."""
+    if r_pose(sc):
+        from quasivel.control import PoseLaw
+
+        law = PoseLaw.from_scenario(_discrete(sc))
+        d = _discrete(sc)
+        r = d.simulate(log_every=_hold(d))
+        worst = 0.0
+        for k in range(len(r.t) - 1):
+            tau = law(r.t[k], np.concatenate([r.eta[k], r.nu[k], r.z[k]]))
+            worst = max(worst, _rel(tau, r.tau_cmd[k]), _rel(law.nu_d, r.nu_d[k]))
+        return worst
     rt = qv.RealTimeLaw.from_scenario(_discrete(sc))
     d, r, nu_d, nu_d_dot = _ticks(sc)
     eta = r.eta

@@ -336,7 +336,7 @@ def test_paths_without_guidance_refuse_in_one_line(tmp_path, args, path):
 
 def test_real_time_law_and_the_vectorized_batch_refuse_a_pose_reference():
     sc = qv.load_scenario("bluerov2_station_keeping")
-    with pytest.raises(ConfigError, match="RealTimeLaw does not carry a pose reference"):
+    with pytest.raises(ConfigError, match="RealTimeLaw.from_scenario .*PoseLaw.from_scenario"):
         qv.RealTimeLaw.from_scenario(sc)
     with pytest.raises(ConfigError, match="the vectorized batch engine .*does not carry a pose reference"):
         qv.simulate_batch(sc, [sc.plant, sc.plant], engine="soa")

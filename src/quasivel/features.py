@@ -54,7 +54,7 @@ PATHS: dict[str, str] = {
     "sweep": "quasivel sweep",
     "tune": "quasivel tune",
     "certificate": "the robustness certificate (quasivel certificate)",
-    "realtime": "RealTimeLaw",
+    "realtime": "RealTimeLaw",  # with a pose reference, PoseLaw (the law behind the guidance cascade)
     "c_code": "quasivel codegen (the C law)",
     "fmu_plant": "the plant FMU",
     "fmu_controller": "the controller FMU",
@@ -91,7 +91,7 @@ CARRIED: dict[str, frozenset[str]] = {
     "sweep": _BATCH,
     "tune": _BATCH,
     "certificate": _BATCH - _OTHER_LAWS,
-    "realtime": _LAW | {"thrusters", "vertical_plane", "damping_terms"},
+    "realtime": _LAW | {"thrusters", "vertical_plane", "damping_terms", "pose_reference"},
     "c_code": _LAW | {"thrusters", "vertical_plane", "damping_terms"},
     "fmu_plant": _FMU_PLANT,
     "fmu_controller": _FMU_CONTROLLER,

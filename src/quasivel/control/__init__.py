@@ -9,6 +9,7 @@ from .base import ControlSignal, LawController, positive_gain
 from .baselines import ComputedTorqueController, PIDController, SlidingModeController, gvc_axis_polynomial
 from .gvc import GVCController, gvc_torque_nu_form
 from .realtime import RealTimeLaw
+from .pose_law import PoseLaw
 from .slotine_li import SlotineLiController
 
 __all__ = [
@@ -18,6 +19,7 @@ __all__ = [
     "GVCController",
     "LawController",
     "PIDController",
+    "PoseLaw",
     "RealTimeLaw",
     "SlidingModeController",
     "SlotineLiController",

@@ -122,7 +122,7 @@ class RealTimeLaw:
         ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
         features.check("realtime", scenario, ctrl)
         refuse_pose(scenario.reference, "RealTimeLaw.from_scenario (the velocity law alone; "
-                    "quasivel.ros2.law_loop.LawLoop runs the outer loop before it)", scenario.source)
+                    "quasivel.control.PoseLaw.from_scenario is the law behind the outer loop)", scenario.source)
         return cls(ctrl, period=scenario.control_period)
 
     @property
