@@ -442,9 +442,11 @@ def test_cli(tmp_path):
                     "--out", "folder")
     _one_line_error(CliRunner().invoke(main, ["fmu", str(tmp_path / "none.toml"), "--part", "plant",
                                               "--out", str(tmp_path / "p.fmu")]), "none.toml")
-    for name, words in (("case3_vertical", ("case3_vertical.toml", "vertical plane")),
-                        ("bluerov2_station_keeping", ("bluerov2_station_keeping.toml", "does not carry",
-                                                      "a pose reference"))):
+    vertical = tmp_path / "vertical.fmu"  # the vertical plane is carried (tests/test_fmu_planes.py)
+    r = CliRunner().invoke(main, ["fmu", "case3_vertical", "--part", "plant", "--out", str(vertical)])
+    assert r.exit_code == 0 and validate_fmu(str(vertical)) == [], r.output
+    for name, words in (("bluerov2_station_keeping", ("bluerov2_station_keeping.toml", "does not carry",
+                                                      "a pose reference")),):
         if name in qv.builtin_scenarios():
             _one_line_error(CliRunner().invoke(main, ["fmu", name, "--part", "plant", "--out",
                                                       str(tmp_path / "p.fmu")]), *words)

@@ -120,7 +120,7 @@ def restoring_c(n: int, plane=None) -> str:
     return _RESTORING.get(_form(n, plane), "")
 
 
-def damping_terms_c(terms, labels) -> str:
+def damping_terms_c(terms, labels, out: str = "tc", nu: str = "nu", v: str = "v_c") -> str:
     """The step's ``tc[i] += c |nu_k|^p v_c[j]``, one statement per row ``[i, j, k, p, c]`` of ``terms``.
 
     The kernel's ``add_damping_terms`` in its order and rounding: ``(c * m) * v_c[j]`` with
@@ -132,6 +132,9 @@ def damping_terms_c(terms, labels) -> str:
         The model's damping terms (``Vehicle.damping_terms``, checked by its constructor).
     labels : sequence of str
         Names of the components of nu, for the comments (``Vehicle.labels``).
+    out, nu, v : str, optional
+        The C arrays written and read: ``out[i] += c |nu[k]|^p v[j]`` (the law's ``tc``, ``nu``, ``v_c``;
+        the plant's :mod:`quasivel.codegen.c_plant` passes its own).
 
     Raises
     ------
@@ -145,15 +148,15 @@ def damping_terms_c(terms, labels) -> str:
     rows = np.asarray(terms, dtype=float).reshape(-1, 5)
     if not len(rows):
         return ""
-    out = ["    /* + the model's extra damping terms, D(nu)[i][j] += c |nu_k|^p, times v_c */\n"]
+    lines = [f"    /* + the model's extra damping terms, D(nu)[i][j] += c |nu_k|^p, times {v} */\n"]
     for i, j, k, p, c in rows:
         i, j, k = int(i), int(j), int(k)
         if p == 1.0:
-            mag = f"fabs(nu[{k}])"
+            mag = f"fabs({nu}[{k}])"
         elif p == 2.0:
-            mag = f"(fabs(nu[{k}]) * fabs(nu[{k}]))"
+            mag = f"(fabs({nu}[{k}]) * fabs({nu}[{k}]))"
         else:
             raise ValueError(f"damping term power must be 1 or 2, got {p:g}")
-        out.append(f"    tc[{i}] += {c_double(c)} * {mag} * v_c[{j}];  "
-                   f"/* D[{labels[i]}][{labels[j]}] += c |{labels[k]}|{'' if p == 1.0 else '^2'} */\n")
-    return "".join(out)
+        lines.append(f"    {out}[{i}] += {c_double(c)} * {mag} * {v}[{j}];  "
+                     f"/* D[{labels[i]}][{labels[j]}] += c |{labels[k]}|{'' if p == 1.0 else '^2'} */\n")
+    return "".join(lines)

@@ -3,10 +3,13 @@
 Fossen's model (1)-(2) of the simulated vehicle, with its constants baked in:
 
 * kinetics ``M nu_dot + C(nu) nu + D(nu) nu + g(eta) = tau`` (Fossen 2011, eq. 7.190), with
-  ``C(nu)`` from M (Thm. 3.2), ``D(nu) = D_lin + D_quad |nu|`` and the restoring forces
-  ``g(eta)`` of eq. 4.6 (6 DOF);
+  ``C(nu)`` from M (Thm. 3.2), ``D(nu) = D_lin + D_quad |nu|`` plus the model's extra damping
+  terms ``D[i, j] += c |nu_k|^p`` (:func:`quasivel.codegen.c_model.damping_terms_c`, the law's own
+  C) and the restoring forces ``g(eta)`` of eq. 4.6 (6 DOF; its rows u, w, q in the vertical plane);
 * kinematics ``eta_dot = J(eta) nu`` with zyx Euler angles: ``R_zyx`` (eq. 2.18) and
-  ``T_zyx`` (eq. 2.28) in 6 DOF, the yaw rotation in 3 DOF (surge, sway, yaw);
+  ``T_zyx`` (eq. 2.28) in 6 DOF, the yaw rotation in the horizontal plane (surge, sway, yaw), the
+  pitch rotation in the vertical plane (``eta = [x, z, theta]``, ``nu = [u, w, q]``); the parts that
+  differ by form are :mod:`quasivel.codegen.c_plant_forms`;
 * the classical fixed-step RK4 of the package's simulator, tau held over the step.
 
 The arithmetic is the compiled simulator's (:func:`quasivel.sim._kernel.derivatives_n` and its
@@ -43,6 +46,8 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from .c_law import c_double
+from .c_model import coriolis_c, damping_terms_c
+from .c_plant_forms import body_current_c, form, has_restoring, kinematics_c
 
 __all__ = ["CPlant", "c_plant", "plant_step", "write_c_plant", "PLANT_CODES"]
 
@@ -120,7 +125,7 @@ def c_plant(plant, dt: float, current: bool = False) -> CPlant:
     Raises
     ------
     ConfigError
-        A step that is not a finite positive number, or a 3-DOF vehicle not in the horizontal plane.
+        A step that is not a finite positive number, or a 3-DOF vehicle in neither plane.
     """
     import numpy as np
 
@@ -131,10 +136,11 @@ def c_plant(plant, dt: float, current: bool = False) -> CPlant:
         raise ConfigError(f"must be a finite number > 0 s, got {dt!r}", key="dt")
     n = int(plant.dof)
     plane = getattr(plant, "plane", None)
-    if n == 3 and plane not in (None, "horizontal"):
+    if n == 3 and plane not in (None, "horizontal", "vertical"):
         raise ConfigError(f"vehicle {plant.name} is a 3-DOF vehicle in the {plane} plane: the C plant is generated "
-                          "for 6 DOF and for the horizontal plane (surge, sway, yaw) only")
-    tag = f"plant {plant.name}, {n} DOF, RK4 at dt = {dt:g} s"
+                          "for 6 DOF and for the horizontal and vertical planes only")
+    plane = form(n, plane)
+    tag = f"plant {plant.name}, {n} DOF{'' if n == 6 else ' in the ' + plane + ' plane'}, RK4 at dt = {dt:g} s"
     origin = f"quasivel {__version__}"
     data = "\n".join([
         *([] if current else [_matrix("qvp_M", plant.M, "M = M_RB + M_A (kg, kg m, kg m^2), row-major")]),
@@ -149,25 +155,33 @@ def c_plant(plant, dt: float, current: bool = False) -> CPlant:
             _matrix("qvp_M_RB", plant.M - M_A, "rigid-body inertia M_RB = M - M_A, row-major"),
             _matrix("qvp_M_A", M_A, "added mass M_A, row-major"),
         ])
-    if n == 6:
+    if has_restoring(n, plane):
         W, B = float(plant.weight), float(plant.buoyancy)
         (xg, yg, zg), (xb, yb, zb) = (map(float, plant.r_g), map(float, plant.r_b))
         data += "\n" + "\n".join(
             f"static const double qvp_{k} = {c_double(v)};  /* {c} */" for k, v, c in (
                 ("W", W, "weight W (N)"), ("B", B, "buoyancy B (N)"),
                 ("xg", xg, "r_g (m)"), ("yg", yg, "r_g (m)"), ("zg", zg, "r_g (m)"),
-                ("xb", xb, "r_b (m)"), ("yb", yb, "r_b (m)"), ("zb", zb, "r_b (m)"))) + "\n"
+                ("xb", xb, "r_b (m)"), ("yb", yb, "r_b (m)"), ("zb", zb, "r_b (m)"))
+            if n == 6 or k not in ("yg", "yb")) + "\n"  # the vertical plane has no y
     if current:
         tag += ", in a current"
-    header = _HEADER.format(tag=tag, origin=origin, n=n, dt=c_double(dt), cos_min=c_double(PITCH_SINGULARITY_MARGIN),
+    axes = {"6": "", "horizontal": "here eta = [x, y, psi], nu = [u, v, r], tau = [X, Y, N].",
+            "vertical": "here eta = [x, z, theta], nu = [u, w, q], tau = [X, Z, M]."}[plane]
+    header = _HEADER.format(tag=tag, origin=origin, n=n, axes=axes, dt=c_double(dt),
+                            cos_min=c_double(PITCH_SINGULARITY_MARGIN),
                             codes="\n".join(f"#define {k:<18s} {v}" for k, v in PLANT_CODES.items()),
                             current=int(current), still=_STILL_WATER_API if not current else "")
+    terms = damping_terms_c(getattr(plant, "damping_terms", ()), plant.labels, out="rhs", nu="{vec}", v="{vec}")
+    damping = _DAMPING + terms.replace("{", "{{").replace("}", "}}").replace("{{vec}}", "{vec}")
     if current:
-        kinetics = _RELATIVE.format(body_current=_BODY_CURRENT[n], coriolis_rb=_coriolis(n, "qvp_M_RB", "v", "rhs"),
-                                    coriolis_a=_coriolis(n, "qvp_M_A", "vr", "tmp"))
+        kinetics = _RELATIVE.format(body_current=body_current_c(n, plane),
+                                    coriolis_rb=_coriolis(n, plane, "qvp_M_RB", "v", "rhs"),
+                                    coriolis_a=_coriolis(n, plane, "qvp_M_A", "vr", "tmp"),
+                                    damping=damping.format(vec="vr"))
     else:
-        kinetics = _coriolis(n, "qvp_M", "v", "rhs") + _DAMPING.format(vec="v")
-    source = _SOURCE.format(tag=tag, origin=origin, data=data, kinetics=kinetics, kinematics=_KINEMATICS[n],
+        kinetics = _coriolis(n, plane, "qvp_M", "v", "rhs") + damping.format(vec="v")
+    source = _SOURCE.format(tag=tag, origin=origin, data=data, kinetics=kinetics, kinematics=kinematics_c(n, plane),
                             include='#include "qv_current.h"\n' if current else "",
                             current=_CURRENT_AT if current else _NO_CURRENT,
                             still=_STILL_WATER if not current else "")
@@ -212,7 +226,7 @@ _HEADER = """\
  *
  * Dependency-free C99 (libm only), no allocation, no mutable global state. State x = [eta, nu]:
  * eta = [position (m), zyx Euler angles (rad)] in the NED frame, nu body-fixed (m/s, rad/s);
- * for 3 DOF eta = [x, y, psi], nu = [u, v, r]. tau in N and N m.
+ * {axes} tau in N and N m.
  */
 #ifndef QV_PLANT_H
 #define QV_PLANT_H
@@ -249,7 +263,7 @@ int qv_plant_step(double x[2 * QVP_N], const double tau[QVP_N]);
 """
 
 
-def _coriolis(n: int, M: str, vec: str, out: str) -> str:
+def _coriolis(n: int, plane: str, M: str, vec: str, out: str) -> str:
     """C for ``a = M vec`` and ``out = C(vec) vec`` (Fossen 2011, Thm. 3.2), the kernel's coriolis_times."""
     a = f"""\
     for (i = 0; i < QVP_N; ++i) {{
@@ -259,26 +273,8 @@ def _coriolis(n: int, M: str, vec: str, out: str) -> str:
         a[i] = acc;
     }}
 """
-    return a + _CORIOLIS[n].replace("rhs[", out + "[").replace("v[", vec + "[")
+    return a + coriolis_c(n, plane).replace("v[", vec + "[").replace("out[", out + "[")
 
-
-_CORIOLIS = {
-    6: """\
-    /* C(nu) nu = [nu2 x a1, nu1 x a1 + nu2 x a2], a = M nu (Fossen 2011, Thm. 3.2) */
-    rhs[0] = v[4] * a[2] - v[5] * a[1];
-    rhs[1] = v[5] * a[0] - v[3] * a[2];
-    rhs[2] = v[3] * a[1] - v[4] * a[0];
-    rhs[3] = v[1] * a[2] - v[2] * a[1] + v[4] * a[5] - v[5] * a[4];
-    rhs[4] = v[2] * a[0] - v[0] * a[2] + v[5] * a[3] - v[3] * a[5];
-    rhs[5] = v[0] * a[1] - v[1] * a[0] + v[3] * a[4] - v[4] * a[3];
-""",
-    3: """\
-    /* C(nu) nu for 3 DOF (u, v, r), a = M nu */
-    rhs[0] = -a[1] * v[2];
-    rhs[1] = a[0] * v[2];
-    rhs[2] = a[1] * v[0] - a[0] * v[1];
-""",
-}
 
 _DAMPING = """\
     for (i = 0; i < QVP_N; ++i) {{  /* + D(nu) nu */
@@ -288,54 +284,6 @@ _DAMPING = """\
         rhs[i] += acc;
     }}
 """
-
-#: The body-fixed current nu_c and its rate (Fossen 2011, Sec. 10.3; the kernel's body_current).
-_BODY_CURRENT = {
-    6: """\
-    {
-        /* nu_c = [R^T v_c; 0], nu_c_dot = [-S(omega) R^T v_c + R^T v_c_dot; 0], R = Rzyx (eq. 2.18) */
-        double R[9];
-        const double sphi = sin(x[3]), cphi = cos(x[3]);
-        const double sth = sin(x[4]), cth = cos(x[4]);
-        const double spsi = sin(x[5]), cpsi = cos(x[5]);
-        R[0] = cpsi * cth;
-        R[1] = -spsi * cphi + cpsi * sth * sphi;
-        R[2] = spsi * sphi + cpsi * cphi * sth;
-        R[3] = spsi * cth;
-        R[4] = cpsi * cphi + sphi * sth * spsi;
-        R[5] = -cpsi * sphi + sth * spsi * cphi;
-        R[6] = -sth;
-        R[7] = cth * sphi;
-        R[8] = cth * cphi;
-        for (i = 0; i < 3; ++i) {
-            double c1 = 0.0, c2 = 0.0;
-            for (j = 0; j < 3; ++j) {
-                c1 += R[3 * j + i] * vc[j];
-                c2 += R[3 * j + i] * vc[3 + j];
-            }
-            nuc[i] = c1;
-            nucd[i] = c2;
-            nuc[3 + i] = 0.0;
-            nucd[3 + i] = 0.0;
-        }
-        nucd[0] += -(v[4] * nuc[2] - v[5] * nuc[1]);
-        nucd[1] += -(v[5] * nuc[0] - v[3] * nuc[2]);
-        nucd[2] += -(v[3] * nuc[1] - v[4] * nuc[0]);
-    }
-""",
-    3: """\
-    {
-        /* nu_c = R(psi)^T [v_N, v_E], its rate with omega = r (eq. 2.40) */
-        const double c = cos(x[2]), s = sin(x[2]);
-        nuc[0] = c * vc[0] + s * vc[1];
-        nuc[1] = -s * vc[0] + c * vc[1];
-        nuc[2] = 0.0;
-        nucd[0] = c * vc[3] + s * vc[4] + v[2] * nuc[1];
-        nucd[1] = -s * vc[3] + c * vc[4] - v[2] * nuc[0];
-        nucd[2] = 0.0;
-    }
-""",
-}
 
 #: The kinetics in a current: M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g + M_A nu_c_dot.
 _RELATIVE = """\
@@ -348,46 +296,7 @@ _RELATIVE = """\
             acc += qvp_M_A[i * QVP_N + j] * nucd[j];
         rhs[i] += tmp[i] - acc;
     }}
-""" + _DAMPING.replace("{{", "{{{{").replace("}}", "}}}}").format(vec="vr")
-
-_KINEMATICS = {
-    6: """\
-    {
-        const double sphi = sin(x[3]), cphi = cos(x[3]);
-        const double sth = sin(x[4]), cth = cos(x[4]);
-        const double spsi = sin(x[5]), cpsi = cos(x[5]);
-        const double WB = qvp_W - qvp_B;
-        const double u = x[6], vv = x[7], w = x[8], p = x[9], q = x[10], r = x[11];
-        double icth;
-        if (fabs(cth) < QVP_COS_MIN)
-            return QVP_ERR_SINGULAR;
-        /* + g(eta) (Fossen 2011, eq. 4.6) */
-        rhs[0] += WB * sth;
-        rhs[1] += -WB * cth * sphi;
-        rhs[2] += -WB * cth * cphi;
-        rhs[3] += -(qvp_yg * qvp_W - qvp_yb * qvp_B) * cth * cphi + (qvp_zg * qvp_W - qvp_zb * qvp_B) * cth * sphi;
-        rhs[4] += (qvp_zg * qvp_W - qvp_zb * qvp_B) * sth + (qvp_xg * qvp_W - qvp_xb * qvp_B) * cth * cphi;
-        rhs[5] += -(qvp_xg * qvp_W - qvp_xb * qvp_B) * cth * sphi - (qvp_yg * qvp_W - qvp_yb * qvp_B) * sth;
-        /* eta_dot = R_zyx nu1 (Fossen 2011, eq. 2.18) and T_zyx nu2 (eq. 2.28) */
-        dx[0] = cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * vv + (spsi * sphi + cpsi * cphi * sth) * w;
-        dx[1] = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * vv + (-cpsi * sphi + sth * spsi * cphi) * w;
-        dx[2] = -sth * u + cth * sphi * vv + cth * cphi * w;
-        icth = 1.0 / cth;
-        dx[3] = p + (sphi * q + cphi * r) * sth * icth;
-        dx[4] = cphi * q - sphi * r;
-        dx[5] = (sphi * q + cphi * r) * icth;
-    }
-""",
-    3: """\
-    {
-        /* eta_dot = R(psi) nu (Fossen 2011, eq. 2.40) */
-        const double spsi = sin(x[2]), cpsi = cos(x[2]);
-        dx[0] = cpsi * x[3] - spsi * x[4];
-        dx[1] = spsi * x[3] + cpsi * x[4];
-        dx[2] = x[5];
-    }
-""",
-}
+{damping}"""
 
 _NO_CURRENT = """\
 #define QVP_LOCALS double a[QVP_N], rhs[QVP_N]

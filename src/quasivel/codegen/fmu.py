@@ -7,7 +7,8 @@ compiler (``$CC``, else gcc), and zips it with its ``modelDescription.xml`` into
 no Python inside, so any FMI importer can load it. The C sources travel in ``sources/`` too.
 
 The variables, one table (:func:`fmu_variables`) from which both the XML and the C value
-references are written (SI units, Euler angles; 3 DOF: surge, sway, yaw):
+references are written (SI units, Euler angles; 3 DOF: surge, sway, yaw, or in the vertical plane
+surge, heave, pitch):
 
 * ``plant``: inputs ``tau_1..tau_n``; outputs ``eta_1..eta_n``, ``nu_1..nu_n``; parameters
   ``eta0_*``, ``nu0_*`` (the initial state, the scenario's by default);
@@ -66,6 +67,10 @@ _AXES = {
     3: {"eta": [("x", "north position", "m"), ("y", "east position", "m"), ("psi", "yaw angle", "rad")],
         "nu": [("u", "surge velocity", "m/s"), ("v", "sway velocity", "m/s"), ("r", "yaw rate", "rad/s")],
         "tau": [("X", "surge force", "N"), ("Y", "sway force", "N"), ("N", "yaw moment", "N.m")]},
+    "vertical": {"eta": [("x", "north position", "m"), ("z", "down position (depth)", "m"),
+                         ("theta", "pitch angle", "rad")],
+                 "nu": [("u", "surge velocity", "m/s"), ("w", "heave velocity", "m/s"), ("q", "pitch rate", "rad/s")],
+                 "tau": [("X", "surge force", "N"), ("Z", "heave force", "N"), ("M", "pitch moment", "N.m")]},
 }
 
 #: Base-unit exponents of the units used (FMI 2.0, sec. 2.2.2).
@@ -158,7 +163,8 @@ class Fmu:
     variables: tuple
 
 
-def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=(), sensors=False) -> list[FmuVariable]:
+def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=(), sensors=False,
+                  plane: str | None = None) -> list[FmuVariable]:
     """The variable table of ``part`` for ``n`` degrees of freedom.
 
     Parameters
@@ -179,6 +185,9 @@ def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=()
     sensors : bool, optional
         Whether the scenario has ``[sensors]``: the plant then also outputs their measurement
         ``eta_m_*``, ``nu_m_*`` at each control tick (after ``nu_*``).
+    plane : {None, "horizontal", "vertical"}, optional
+        The plane of a 3-DOF vehicle, which names the axes (the vertical plane: ``[x, z, theta]``,
+        ``[u, w, q]``, ``[X, Z, M]``); None is the horizontal plane.
     """
     starts = {"eta0": list(eta0) if eta0 is not None else [0.0] * n,
               "nu0": list(nu0) if nu0 is not None else [0.0] * n}
@@ -198,7 +207,7 @@ def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=()
                                        description=_WHAT[block].format(s=f"{j + 1} ({name})")))
             continue
         base = "tau" if block == "tau" else ("eta" if block.startswith("eta") else "nu")
-        for i, (sym, what, unit) in enumerate(_AXES[n][base]):
+        for i, (sym, what, unit) in enumerate(_AXES["vertical" if n == 3 and plane == "vertical" else n][base]):
             if block == "nu_d_dot":
                 unit = unit + "2"
             start = None if causality == "output" else float(starts[block][i]) if block in starts else 0.0
@@ -230,7 +239,7 @@ def model_identifier(scenario_name: str, part: str) -> str:
     return "".join(ch if (ch.isascii() and ch.isalnum()) or ch == "_" else "_" for ch in raw)
 
 
-def _dependencies(part: str, n: int, variables: list[FmuVariable]) -> tuple[dict, dict]:
+def _dependencies(part: str, n: int, variables: list[FmuVariable], plane: str | None = None) -> tuple[dict, dict]:
     """``{output name: [indices]}`` for ModelStructure/Outputs and for InitialUnknowns (1-based indices)."""
     index = {v.name: v.vr + 1 for v in variables}
     gains = [v.vr + 1 for v in variables if v.block == "gain"]
@@ -239,7 +248,7 @@ def _dependencies(part: str, n: int, variables: list[FmuVariable]) -> tuple[dict
         if v.causality != "output":
             continue
         if part == "controller":  # direct feedthrough: tau and f depend on nu, nu_d, nu_d_dot and g(eta)'s angles
-            eta = [4, 5] if n == 6 else []
+            eta = [4, 5] if n == 6 else ([3] if plane == "vertical" else [])  # phi, theta; theta
             deps = [index[f"eta_{i}"] for i in eta] + [index[f"{b}_{i + 1}"] for b in ("nu", "nu_d", "nu_d_dot")
                                                        for i in range(n)]
             outputs[v.name] = sorted(deps)
@@ -261,7 +270,7 @@ def _dependencies(part: str, n: int, variables: list[FmuVariable]) -> tuple[dict
 def _xml(part: str, scenario, ident: str, guid: str, n: int, variables, step: float, sources) -> str:
     from .. import __version__
 
-    outputs, initial = _dependencies(part, n, variables)
+    outputs, initial = _dependencies(part, n, variables, getattr(scenario.plant, "plane", None))
     t_final = _t_final(scenario)
     stop = min(t_final, 1000 * step) if part == "controller" else t_final
     variable_step = "false" if part == "controller" else "true"
@@ -462,7 +471,7 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
                           source=scenario.source, key="control_period")
     n = int(scenario.plant.dof)
     variables = fmu_variables(part, n, scenario.options.get("eta0"), scenario.options.get("nu0"), gains, thrusters,
-                              features["QV_SENSORS"] == "1")
+                              features["QV_SENSORS"] == "1", getattr(scenario.plant, "plane", None))
     rules = parameter_rules(variables, law)
     for v, r in zip(variables, rules):  # the start values pass the rules fmi2SetReal applies
         why = None if r is None else r.refusal(v.start, v.name)
