@@ -184,7 +184,6 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
 
     ctrl = scenario.controller if controller is None else scenario.controller_for(controller)
     features.check("c_code", scenario, ctrl)
-    refuse_pose(scenario.reference, "quasivel codegen", scenario.source)
     n = int(ctrl.model.dof)
     plane = getattr(ctrl.model, "plane", None)
     h = control_period(scenario)
