@@ -291,15 +291,40 @@ def test_bad_inputs_and_the_singularity_leave_the_state_unchanged(tmp_path):
         _loop(sc).step(0.0, np.r_[eta[:4], np.pi / 2, eta[5]], nu)
 
 
-def test_quaternion_and_a_velocity_reference_are_refused_in_one_line():
-    sc = qv.load_scenario("bluerov2_station_keeping")
-    q = scenario_from_dict({**_raw("bluerov2_station_keeping"), "simulation": {"attitude": "quaternion"}}, name="q")
-    with pytest.raises(qv.ConfigError, match="quaternion outer loop") as e:
-        c_guidance(q)
-    assert "\n" not in str(e.value)
-    with pytest.raises(qv.ConfigError, match="needs a pose reference"):
+def _quaternion():
+    return scenario_from_dict({**_raw("bluerov2_station_keeping"), "simulation": {"attitude": "quaternion"}},
+                              name="q")
+
+
+@pytest.mark.parametrize("case", ["bluerov2_station_keeping", "bluerov2_lawnmower"])
+def test_the_quaternion_outer_loop_is_guidance_loop_s_also_at_pitch_90(tmp_path, case, capsys):
+    """(G1q)-(G2q) with [simulation] attitude = "quaternion": C == GuidanceLoop(attitude="quaternion") on
+    random measurements with the pitch anywhere in [-pi/2, pi/2], pitch +-90 deg exactly among them."""
+    sc = scenario_from_dict({**_raw(case), "simulation": {"attitude": "quaternion"}}, name="q")
+    gen = c_guidance(sc)
+    assert gen.quaternion and "#define QV_G_QUATERNION 1" in gen.header
+    g, loop = _build(tmp_path, sc), _loop(sc)
+    assert loop.attitude == "quaternion"
+    rng = np.random.default_rng(zlib.crc32(case.encode()) + 1)
+    ticks = 1500
+    eta, nu = _measurements(rng, sc, ticks)
+    eta[:, 4] = rng.uniform(-np.pi / 2, np.pi / 2, size=ticks)
+    eta[::7, 4] = np.pi / 2
+    eta[3::7, 4] = -np.pi / 2
+    times = np.arange(ticks) * max(0.1, (sc.reference.times[-1] + 20.0) / ticks)
+    e1, e2, dx = _side_by_side(g, loop, times, eta, nu)
+    with capsys.disabled():
+        print(f"\n{case} (quaternion): nu_d {e1:.2e}, nu_d_dot {e2:.2e} of their scale, state {dx:.2e}")
+    assert e1 <= RTOL and e2 <= RTOL and dx <= RTOL
+
+
+def test_a_velocity_reference_is_refused_in_one_line_and_euler_is_the_default():
+    with pytest.raises(qv.ConfigError, match="needs a pose reference") as e:
         c_guidance(qv.load_scenario("case3"))
+    assert "\n" not in str(e.value)
+    sc = qv.load_scenario("bluerov2_station_keeping")
     assert c_guidance(sc).rows == 1 and c_guidance(qv.load_scenario("bluerov2_lawnmower")).rows > 2
+    assert not c_guidance(sc).quaternion and "#define QV_G_QUATERNION 0" in c_guidance(sc).header
 
 
 def _raw(name):

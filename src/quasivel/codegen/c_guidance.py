@@ -8,7 +8,9 @@ What :class:`quasivel.guidance.online.GuidanceLoop` computes at a control tick, 
   ``v_max``, ``a_max`` compiled in as the products the NumPy form computes
   (``omega^3``, ``(2 zeta + 1) omega^2``, ``(2 zeta + 1) omega``);
 * the kinematic outer loop (G1)-(G2) of :func:`quasivel.guidance.outer_loop.outer_loop` with Euler
-  angles, in 6 DOF and in either 3-DOF plane, ``K_p`` compiled in;
+  angles, in 6 DOF and in either 3-DOF plane, ``K_p`` compiled in; with ``[simulation] attitude =
+  "quaternion"`` the 6-DOF attitude error on the quaternion of the measured Euler angles, (G1q)-(G2q)
+  of :func:`~quasivel.guidance.outer_loop.outer_loop_quaternion` (regular at pitch 90 deg);
 * the tick ``qv_guidance_step``: the reference model starts at rest at the first measured pose,
   the target's angles moved by whole turns to within pi of it (``GuidanceLoop._whole_turns``),
   the output row at the tick, the outer loop at the measurement, then ``QV_G_HOLD`` RK4 steps of
@@ -18,8 +20,7 @@ The target ``r(t)`` is the reference's own, compiled as its breakpoints ``(t_i, 
 for a setpoint (``type = "pose"``), the table of :meth:`PoseReference.target` (piecewise linear,
 held outside its range, as ``numpy.interp``) for waypoints, the patterns and a trajectory.
 ``qv_guidance_set_setpoint`` replaces it by a setpoint at run time (``GuidanceLoop.set_setpoint``).
-The quaternion outer loop (G1q)-(G2q) is not generated: a scenario with ``attitude =
-"quaternion"`` is refused in one line. The contract is in docs/codegen.md.
+The contract is in docs/codegen.md.
 """
 
 from __future__ import annotations
@@ -57,6 +58,8 @@ class CGuidance:
         Breakpoints of the compiled target, ``QV_G_ROWS`` (1: a setpoint).
     plane : str or None
         For 3 DOF: ``"horizontal"`` or ``"vertical"``.
+    quaternion : bool
+        The outer loop's attitude error on the quaternion (G1q)-(G2q), ``QV_G_QUATERNION``.
     """
 
     header: str
@@ -66,6 +69,7 @@ class CGuidance:
     hold: int
     rows: int
     plane: str | None
+    quaternion: bool = False
 
 
 def _timing(scenario) -> tuple[float, int]:
@@ -90,8 +94,7 @@ def c_guidance(scenario) -> CGuidance:
     Raises
     ------
     ConfigError
-        The reference is a velocity reference (no guidance), or the scenario's attitude is
-        ``"quaternion"`` (the outer loop (G1q)-(G2q) is not generated yet).
+        The reference is a velocity reference (no guidance).
     """
     from .. import __version__
     from ..guidance.references import PoseReference
@@ -103,9 +106,7 @@ def c_guidance(scenario) -> CGuidance:
         raise ConfigError("the C guidance needs a pose reference (type = \"pose\", \"waypoints\", ...); a velocity "
                           "reference goes to the law directly", source=source, key="reference.type")
     n, plane = ref.dof, (ref.plane or "horizontal") if ref.dof == 3 else None
-    if n == 6 and scenario.options.get("attitude", "euler") == "quaternion":
-        raise ConfigError("the C guidance does not carry the quaternion outer loop (G1q)-(G2q) yet: generate it "
-                          "with attitude = \"euler\"", source=source, key="simulation.attitude")
+    quaternion = n == 6 and scenario.options.get("attitude", "euler") == "quaternion"
     dt, hold = _timing(scenario)
     m = ref.model
     k = 2.0 * m.zeta + 1.0
@@ -128,13 +129,16 @@ def c_guidance(scenario) -> CGuidance:
     tag = f"guidance of scenario {scenario.name} ({ref.kind} reference, {form[plane]})"
     header = _HEADER.format(tag=tag, origin=origin, n=n, dt=c_double(dt), hold=hold, period=c_double(hold * dt),
                             rows=rows, plane={None: 0, "horizontal": 1, "vertical": 2}[plane],
+                            quaternion=int(quaternion),
                             codes="\n".join(f"#define {c:<18s} {v}" for c, v in GUIDANCE_CODES.items()))
-    outer = _OUTER_6 if n == 6 else _OUTER_3.format(sg="1.0" if plane == "horizontal" else "-1.0")
+    outer = (_OUTER_6Q if quaternion else _OUTER_6) if n == 6 else _OUTER_3.format(
+        sg="1.0" if plane == "horizontal" else "-1.0")
     src = _SOURCE.format(tag=tag, origin=origin, data=data, two_pi=c_double(two_pi), pi=c_double(np.pi),
                          half_dt=c_double(0.5 * dt), dt6=c_double(dt / 6.0),
                          margin=c_double(PITCH_SINGULARITY_MARGIN), max_pose=c_double(_max_position()),
                          angles=" || ".join(f"i == {a}" for a in angles), outer=outer)
-    return CGuidance(header=header, source=src, n=n, dt=dt, hold=hold, rows=rows, plane=plane)
+    return CGuidance(header=header, source=src, n=n, dt=dt, hold=hold, rows=rows, plane=plane,
+                     quaternion=quaternion)
 
 
 def _max_position() -> float:
@@ -191,6 +195,7 @@ extern "C" {{
 #define QV_G_PERIOD {period}      /* control period QV_G_HOLD * QV_G_DT (s) */
 #define QV_G_ROWS {rows}           /* breakpoints of the compiled target (1: a setpoint) */
 #define QV_G_PLANE {plane}          /* 0: 6 DOF, 1: horizontal plane (x, y, psi), 2: vertical plane (x, z, theta) */
+#define QV_G_QUATERNION {quaternion}     /* 1: the attitude error on the quaternion, (G1q)-(G2q); 0: Euler angles */
 #define QV_GUIDANCE_DOUBLES (6 * QV_G_N + 3)  /* doubles that hold one qv_guidance */
 
 {codes}
@@ -244,6 +249,7 @@ static int qv_g_is_angle(int i)
     return {angles};
 }}
 
+#if !QV_G_QUATERNION  /* the Euler-angle outer loops wrap the angle errors */
 /* (a + pi) mod 2 pi - pi with the sign of the divisor, as numpy's %: [-pi, pi) */
 static double qv_g_wrap(double a)
 {{
@@ -255,6 +261,7 @@ static double qv_g_wrap(double a)
     }}
     return m - QV_G_PI;
 }}
+#endif
 
 /* the target r(t) before the whole turns: the setpoint, or numpy.interp on the breakpoints */
 static void qv_g_raw_target(const struct qv_guidance *s, double t, double r[QV_G_N])
@@ -524,4 +531,105 @@ static int qv_g_outer_loop(const double eta[3], const double nu[3], const double
     nu_d_dot[2] = w_dot[2];
     return QV_G_OK;
 }}
+"""
+
+# outer_loop.outer_loop_quaternion (G1q)-(G2q), 6 DOF: the quaternion of the measured Euler angles
+# (model.attitude.quat_from_euler), R(q) = I + 2 eta S(eps) + 2 S(eps)^2 (model.attitude.Rquat)
+_OUTER_6Q = """
+static void qv_g_quat_from_euler(double phi, double theta, double psi, double q[4])
+{
+    double cf = cos(0.5 * phi), sf = sin(0.5 * phi), ct = cos(0.5 * theta), st = sin(0.5 * theta);
+    double cp = cos(0.5 * psi), sp = sin(0.5 * psi);
+    q[0] = cf * ct * cp + sf * st * sp;
+    q[1] = sf * ct * cp - cf * st * sp;
+    q[2] = cf * st * cp + sf * ct * sp;
+    q[3] = cf * ct * sp - sf * st * cp;
+}
+
+static void qv_g_rquat(const double q[4], double R[3][3])
+{
+    double S[3][3];
+    int i, j;
+    S[0][0] = 0.0;   S[0][1] = -q[3]; S[0][2] = q[2];
+    S[1][0] = q[3];  S[1][1] = 0.0;   S[1][2] = -q[1];
+    S[2][0] = -q[2]; S[2][1] = q[1];  S[2][2] = 0.0;
+    for (i = 0; i < 3; ++i) {
+        for (j = 0; j < 3; ++j) {
+            double ss = S[i][0] * S[0][j] + S[i][1] * S[1][j] + S[i][2] * S[2][j];
+            R[i][j] = ((i == j) ? 1.0 : 0.0) + 2.0 * q[0] * S[i][j] + 2.0 * ss;
+        }
+    }
+}
+
+/* a x b */
+static void qv_g_cross(const double a[3], const double b[3], double c[3])
+{
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+/* outer_loop.outer_loop_quaternion (G1q)-(G2q): nothing divides by cos theta */
+static int qv_g_outer_loop(const double eta[6], const double nu[6], const double eta_d[6], const double ed[6],
+                           const double edd[6], double nu_d[6], double nu_d_dot[6])
+{
+    double q[4], qd[4], qe[4], R[3][3], Re[3][3], Ti[3][3], Tid[3][3], w_p[3], w_dot[3], v_d[3];
+    double om_r[3], om_r_dot[3], om_rb[3], om_e[3], eps_dot[3], c[3], s;
+    double cf = cos(eta_d[3]), sf = sin(eta_d[3]), ct = cos(eta_d[4]), st = sin(eta_d[4]);
+    const double *om = nu + 3, *eps = qe + 1;
+    int i, j;
+    qv_g_quat_from_euler(eta[3], eta[4], eta[5], q);
+    qv_g_rquat(q, R);
+    for (i = 0; i < 3; ++i) {
+        double p_dot = R[i][0] * nu[0] + R[i][1] * nu[1] + R[i][2] * nu[2];
+        w_p[i] = ed[i] - qv_g_K_p[i] * (eta[i] - eta_d[i]);
+        w_dot[i] = edd[i] - qv_g_K_p[i] * (p_dot - ed[i]);
+    }
+    for (i = 0; i < 3; ++i) {
+        v_d[i] = R[0][i] * w_p[0] + R[1][i] * w_p[1] + R[2][i] * w_p[2];
+        nu_d_dot[i] = R[0][i] * w_dot[0] + R[1][i] * w_dot[1] + R[2][i] * w_dot[2];
+    }
+    qv_g_cross(om, v_d, c);
+    for (i = 0; i < 3; ++i) {
+        nu_d[i] = v_d[i];
+        nu_d_dot[i] -= c[i];
+    }
+    /* the desired frame's body rate omega_r = T(Theta_d)^-1 Theta_d_dot and its derivative */
+    Ti[0][0] = 1.0; Ti[0][1] = 0.0; Ti[0][2] = -st;
+    Ti[1][0] = 0.0; Ti[1][1] = cf;  Ti[1][2] = ct * sf;
+    Ti[2][0] = 0.0; Ti[2][1] = -sf; Ti[2][2] = ct * cf;
+    Tid[0][0] = 0.0; Tid[0][1] = 0.0;          Tid[0][2] = -ct * ed[4];
+    Tid[1][0] = 0.0; Tid[1][1] = -sf * ed[3];  Tid[1][2] = -st * ed[4] * sf + ct * cf * ed[3];
+    Tid[2][0] = 0.0; Tid[2][1] = -cf * ed[3];  Tid[2][2] = -st * ed[4] * cf - ct * sf * ed[3];
+    for (i = 0; i < 3; ++i) {
+        om_r[i] = 0.0;
+        om_r_dot[i] = 0.0;
+        for (j = 0; j < 3; ++j) {
+            om_r[i] += Ti[i][j] * ed[3 + j];
+            om_r_dot[i] += Tid[i][j] * ed[3 + j];
+        }
+        om_r_dot[i] += Ti[i][0] * edd[3] + Ti[i][1] * edd[4] + Ti[i][2] * edd[5];
+    }
+    /* q_e = q_d^* (x) q */
+    qv_g_quat_from_euler(eta_d[3], eta_d[4], eta_d[5], qd);
+    qd[1] = -qd[1]; qd[2] = -qd[2]; qd[3] = -qd[3];
+    qv_g_cross(qd + 1, q + 1, c);
+    qe[0] = qd[0] * q[0] - (qd[1] * q[1] + qd[2] * q[2] + qd[3] * q[3]);
+    for (i = 0; i < 3; ++i) qe[1 + i] = qd[0] * q[1 + i] + q[0] * qd[1 + i] + c[i];
+    s = qe[0] >= 0.0 ? 1.0 : -1.0;
+    qv_g_rquat(qe, Re);
+    for (i = 0; i < 3; ++i) {
+        om_rb[i] = Re[0][i] * om_r[0] + Re[1][i] * om_r[1] + Re[2][i] * om_r[2];  /* R(q_e)^T omega_r */
+        om_e[i] = om[i] - om_rb[i];
+    }
+    qv_g_cross(eps, om_e, c);
+    for (i = 0; i < 3; ++i) eps_dot[i] = 0.5 * (qe[0] * om_e[i] + c[i]);
+    qv_g_cross(om, om_rb, c);
+    for (i = 0; i < 3; ++i) {
+        double rt = Re[0][i] * om_r_dot[0] + Re[1][i] * om_r_dot[1] + Re[2][i] * om_r_dot[2];
+        nu_d[3 + i] = om_rb[i] - 2.0 * qv_g_K_p[3 + i] * s * eps[i];
+        nu_d_dot[3 + i] = -c[i] + rt - 2.0 * qv_g_K_p[3 + i] * s * eps_dot[i];
+    }
+    return QV_G_OK;
+}
 """
