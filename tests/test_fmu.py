@@ -454,7 +454,7 @@ def test_cli(tmp_path):
 
 
 def test_features_not_in_the_c_are_refused(scenarios, tmp_path):
-    sc = dataclasses.replace(scenarios["case3"], options={**scenarios["case3"].options, "attitude": "quaternion"})
-    with pytest.raises(qv.QuasivelError, match="the plant FMU does not carry quaternion attitude"):
+    sc = qv.load_scenario("bluerov2_station_keeping")  # quaternion attitude is carried (tests/test_fmu_quaternion.py)
+    with pytest.raises(qv.QuasivelError, match="the plant FMU does not carry .*a pose reference"):
         build_fmu(sc, "plant", tmp_path / "p.fmu")
     assert not (tmp_path / "p.fmu").exists()

@@ -228,13 +228,6 @@ def test_past_the_noise_table_the_fmu_stops_with_a_message(scenarios, tmp_path):
 
 
 def test_what_the_fmus_do_not_carry_is_refused_in_one_line(scenarios, tmp_path):
-    d = builtin_dict("scenarios", "bluerov2_current")
-    d["simulation"] = {"attitude": "quaternion"}
-    sc = scenario_from_dict(d, name="rov_q")
-    for part in PARTS:
-        with pytest.raises(qv.QuasivelError) as exc:
-            build_fmu(sc, part, tmp_path / f"{part}.fmu")
-        assert "\n" not in str(exc.value) and "quaternion attitude" in str(exc.value)
     ff = dataclasses.replace(scenarios["rov"], options={**scenarios["rov"].options, "current_feedforward": True})
     with pytest.raises(qv.QuasivelError, match="current feed-forward"):
         build_fmu(ff, "closed-loop", tmp_path / "ff.fmu")

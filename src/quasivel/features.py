@@ -79,9 +79,9 @@ _VECTORIZED = frozenset({"current", "thrusters", "thruster_dynamics", "sensor_no
 _LAW = frozenset({"sensor_rate", "discrete_integrator", "quaternion", "horizontal_plane", "beta", "saturation",
                   *LAWS})
 _FMU = frozenset({"sensor_rate", "discrete_integrator", "horizontal_plane", "beta", "saturation", *LAWS})
-_FMU_CONTROLLER = _FMU | {"thrusters", "vertical_plane", "damping_terms"}
+_FMU_CONTROLLER = _FMU | {"thrusters", "vertical_plane", "damping_terms", "quaternion"}
 _FMU_PLANT = _FMU | {"current", "thrusters", "thruster_dynamics", "sensor_noise", "sensor_bias", "sensor_delay",
-                     "vertical_plane", "damping_terms"}
+                     "vertical_plane", "damping_terms", "quaternion"}
 _FMU_CLOSED_LOOP = _FMU_PLANT
 
 #: Path -> the features it computes as the single run does.

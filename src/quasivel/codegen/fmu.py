@@ -26,6 +26,9 @@ closed loop both. A current (:mod:`quasivel.codegen.c_current`, its table drawn 
 it) puts the plant in the relative velocity. ``[sensors]`` (:mod:`quasivel.codegen.c_sensors`, the
 run's noise table for the ticks of ``[0, t_final]``, bias, delay) give the plant the outputs
 ``eta_m_*``, ``nu_m_*`` (the measurement at each control tick) and the closed loop's law its input.
+With ``[simulation] attitude = "quaternion"`` the plant's state holds a unit quaternion; its
+``eta_*`` are the Euler angles of R(q), as ``quasivel run`` logs them, and ``eta0_*`` (Euler
+angles) may start at a pitch of 90 deg.
 
 The gains are parameters ``<gain>_<axis>`` (``k_D_1``, ``k_I_1``, ``Lambda_1``, ... for gvc and
 slotine_li; the other laws' names in :mod:`quasivel.codegen.c_gains`), ``variability="fixed"``,
@@ -360,7 +363,8 @@ def _sources(scenario, part: str, controller: str | None):
     sensors = scenario.options.get("sensors") if part != "controller" else None
     defines = {"QV_NTHR": str(len(thrusters)), "QV_SENSORS": str(int(sensors is not None))}
     if part != "controller":
-        plant = c_plant(scenario.plant, dt, current=env is not None)
+        plant = c_plant(scenario.plant, dt, current=env is not None,
+                        attitude=scenario.options.get("attitude") or "euler")
         files.update({"qv_plant.h": plant.header, "qv_plant.c": plant.source})
         if env is not None:
             cur = c_current(env, _t_final(scenario))
@@ -416,8 +420,8 @@ def _check_features(scenario, part: str, controller: str | None = None) -> None:
     refuse_pose(scenario.reference, "the FMUs", scenario.source or f"scenario {scenario.name}")
     extra = sorted(k for k, v in scenario.options.items() if k not in _OPTIONS and v not in (None, False, "euler"))
     if extra:
-        raise ConfigError(f"the FMUs do not model {', '.join(extra)} (plant: Fossen's model in still water with "
-                          "tau as input, Euler angles); remove it from the scenario to export it",
+        raise ConfigError(f"the FMUs do not model {', '.join(extra)} (docs/fmu.md lists what they carry); "
+                          "remove it from the scenario to export it",
                           source=scenario.source or f"scenario {scenario.name}", key=extra[0])
 
 
@@ -445,8 +449,8 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
     ConfigError
         An unknown part, an output path that does not end in ``.fmu`` or is a folder, a
         control period that is not a whole multiple of dt (closed loop), a feature the part does
-        not carry (:func:`quasivel.features.check`: quaternion attitude, the current
-        feed-forward, ...), a start value a parameter's rule refuses, or gains the scenario
+        not carry (:func:`quasivel.features.check`: the current feed-forward, a pose
+        reference), a start value a parameter's rule refuses, or gains the scenario
         loader would refuse.
     QuasivelError
         Not on 64-bit Linux, no C compiler, or compilation failed.

@@ -122,14 +122,14 @@ enum { QV_INSTANTIATED, QV_INITIALIZATION, QV_STEPPING, QV_TERMINATED, QV_ERROR 
 typedef struct {
     double r[QV_NVR];          /* the Real variables, by value reference */
 #if QV_HAS_PLANT
-    double x[2 * QV_FMU_N];    /* plant state [eta, nu] */
+    double x[QVP_NX];          /* plant state [eta, nu] (with a quaternion [p, q, nu]) */
 #if QV_NTHR > 0
     double f[QV_NTHR];         /* the thrusters' state: the thrust delivered over the last RK4 step (N) */
 #endif
 #endif
 #if QV_SENSORS
-    double x0[2 * QV_FMU_N];   /* the initial state: what the delayed sensors see before t = 0 */
-    double ring[QVS_DELAY + 1][2 * QV_FMU_N]; /* [eta, nu] at the start of the last QVS_DELAY + 1 RK4 steps */
+    double x0[QVP_NX];         /* the initial state: what the delayed sensors see before t = 0 */
+    double ring[QVS_DELAY + 1][QVP_NX]; /* the state at the start of the last QVS_DELAY + 1 RK4 steps */
 #endif
 #if QV_HAS_LAW
     double law[QV_LAW_DOUBLES]; /* the law's state (z and a PID's memory), a qv_law */
@@ -396,12 +396,12 @@ static void qv_record(qv_fmu *c)
     memcpy(c->s.ring[c->s.count % (QVS_DELAY + 1)], c->s.x, sizeof c->s.ring[0]);
 }
 
-/* y = [eta, nu](t - delay) + the offsets of this control tick (the kernel's measure, Euler angles) */
+/* y = [eta, nu](t - delay) + the offsets of this control tick (the kernel's measure, Euler angles; with a
+ * quaternion the angle offsets are a rotation) */
 static fmi2Status qv_measure(qv_fmu *c, double y[2 * QV_FMU_N])
 {
     const long long i = c->s.count;
     const double *row = qv_sensor_row(i / QV_HOLD), *src;
-    int j;
     if (row == NULL)
         return qv_fail(c, "the sensors' noise table of this FMU ends at t = %.17g s (the scenario's t_final): "
                        "build it from the scenario with a longer t_final to go on", c->s.start_time +
@@ -410,16 +410,17 @@ static fmi2Status qv_measure(qv_fmu *c, double y[2 * QV_FMU_N])
         memcpy(c->s.x0, c->s.x, sizeof c->s.x0);
     qv_record(c);
     src = i >= QVS_DELAY ? c->s.ring[(i - QVS_DELAY) % (QVS_DELAY + 1)] : c->s.x0;
-    for (j = 0; j < 2 * QV_FMU_N; ++j)
-        y[j] = src[j] + row[j];
+    qv_plant_measure(src, row, y);
     return fmi2OK;
 }
 #endif
 
 static void qv_outputs_from_state(qv_fmu *c)
 {
-    memcpy(c->s.r + QV_VR_ETA, c->s.x, QV_FMU_N * sizeof(double));
-    memcpy(c->s.r + QV_VR_NU, c->s.x + QV_FMU_N, QV_FMU_N * sizeof(double));
+    double y[2 * QV_FMU_N];
+    qv_plant_view(c->s.x, y);  /* eta with Euler angles, nu */
+    memcpy(c->s.r + QV_VR_ETA, y, QV_FMU_N * sizeof(double));
+    memcpy(c->s.r + QV_VR_NU, y + QV_FMU_N, QV_FMU_N * sizeof(double));
 }
 
 #if QV_PART == QV_PART_PLANT && QV_SENSORS
@@ -434,13 +435,16 @@ static fmi2Status qv_measured_outputs(qv_fmu *c)
 
 static fmi2Status qv_check_initial(qv_fmu *c)
 {
-    int i = qv_nonfinite(c->s.x, 2 * QV_FMU_N);
-    if (i >= 0)
-        return qv_fail(c, "parameter %s is not finite (%.17g)", qv_names[i < QV_FMU_N ? QV_VR_ETA0 + i :
-                       QV_VR_NU0 + i - QV_FMU_N], c->s.x[i]);
-    if (QV_FMU_N == 6 && fabs(cos(c->s.x[4])) < QVP_COS_MIN)
+    int i = qv_nonfinite(c->s.r + QV_VR_ETA0, QV_FMU_N), k = qv_nonfinite(c->s.r + QV_VR_NU0, QV_FMU_N);
+    if (i >= 0 || k >= 0) {
+        const int vr = i >= 0 ? QV_VR_ETA0 + i : QV_VR_NU0 + k;
+        return qv_fail(c, "parameter %s is not finite (%.17g)", qv_names[vr], c->s.r[vr]);
+    }
+#if !QVP_QUATERNION  /* a unit quaternion has no singularity */
+    if (QV_FMU_N == 6 && fabs(cos(c->s.r[QV_VR_ETA0 + 4])) < QVP_COS_MIN)
         return qv_fail(c, "parameter %s: initial pitch theta = %.17g rad is at the Euler-angle singularity "
-                       "(|cos theta| < %g)", qv_names[QV_VR_ETA0 + 4], c->s.x[4], QVP_COS_MIN);
+                       "(|cos theta| < %g)", qv_names[QV_VR_ETA0 + 4], c->s.r[QV_VR_ETA0 + 4], QVP_COS_MIN);
+#endif
     return fmi2OK;
 }
 
@@ -456,7 +460,8 @@ static fmi2Status qv_sample(qv_fmu *c, int commit)
     if (qv_measure(c, y) != fmi2OK)
         return fmi2Error;
 #else
-    const double *y = c->s.x;
+    double y[2 * QV_FMU_N];
+    qv_plant_view(c->s.x, y);
 #endif
     qv_reference(c->s.start_time + (double)c->s.count * QVP_DT, c->s.r + QV_VR_NU_D, c->s.nu_d_dot);
     if (!commit) {
@@ -476,8 +481,7 @@ static fmi2Status qv_refresh(qv_fmu *c)
 {
     if (c->s.mode != QV_INSTANTIATED && c->s.mode != QV_INITIALIZATION)
         return fmi2OK;
-    memcpy(c->s.x, c->s.r + QV_VR_ETA0, QV_FMU_N * sizeof(double));
-    memcpy(c->s.x + QV_FMU_N, c->s.r + QV_VR_NU0, QV_FMU_N * sizeof(double));
+    qv_plant_state(c->s.r + QV_VR_ETA0, c->s.r + QV_VR_NU0, c->s.x);
     qv_outputs_from_state(c);
 #if QV_PART == QV_PART_CLOSED
     return qv_sample(c, 0);
@@ -635,11 +639,10 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 #endif
 #endif
 #if QV_HAS_PLANT
-    memcpy(f->s.x, f->s.r + QV_VR_ETA0, QV_FMU_N * sizeof(double));
-    memcpy(f->s.x + QV_FMU_N, f->s.r + QV_VR_NU0, QV_FMU_N * sizeof(double));
     st = qv_check_initial(f);
     if (st != fmi2OK)
         return st;
+    qv_plant_state(f->s.r + QV_VR_ETA0, f->s.r + QV_VR_NU0, f->s.x);
     qv_outputs_from_state(f);
 #if QV_PART == QV_PART_PLANT && QV_SENSORS
     st = qv_measured_outputs(f);
