@@ -271,6 +271,24 @@ def run_c_code(sc, tmp: Path) -> float:
 
     from quasivel.codegen import write_c_law
 
+    if r_pose(sc):  # the C guidance (reference model, outer loop) chained before the C law
+        from test_codegen_guidance import CGuidance
+
+        from quasivel.codegen.c_guidance import write_c_guidance
+
+        d = _discrete(sc)
+        write_c_law(d, tmp)
+        write_c_guidance(d, tmp)
+        law, g = CLaw(tmp, sc.plant.dof), CGuidance(tmp, sc.plant.dof)
+        r = d.simulate(log_every=_hold(d))
+        worst = 0.0
+        for k in range(len(r.t) - 1):
+            code, nu_d, nu_d_dot = g.step(r.t[k], r.eta[k], r.nu[k])
+            assert code == 0
+            code, _ = law.step(r.eta[k], r.nu[k], nu_d, nu_d_dot)
+            assert code == 0
+            worst = max(worst, _rel(law.tau_cmd(), r.tau_cmd[k]), _rel(nu_d, r.nu_d[k]))
+        return worst
     write_c_law(_discrete(sc), tmp)
     d, r, nu_d, nu_d_dot = _ticks(sc)
     law = CLaw(tmp, sc.plant.dof)

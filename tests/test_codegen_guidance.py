@@ -2,9 +2,6 @@
 loaded with ctypes, against :class:`~quasivel.guidance.online.GuidanceLoop` (the NumPy reference model and
 outer loop, which share no code with the generator); and the C cascade, guidance then law, against the
 compiled kernel's logged tau_cmd of ``bluerov2_station_keeping``.
-
-Until ``src/quasivel/features.py`` lists ``pose_reference`` under ``"c_code"``, ``c_law`` refuses a pose
-scenario through the features table; the tests here add it (``_carried``), as that entry will.
 """
 
 from __future__ import annotations
@@ -18,7 +15,6 @@ import pytest
 from click.testing import CliRunner
 
 import quasivel as qv
-from quasivel import features
 from quasivel.cli import main
 from quasivel.codegen import write_c_law
 from quasivel.codegen.c_guidance import GUIDANCE_CODES, c_guidance, write_c_guidance
@@ -27,12 +23,6 @@ from quasivel.sim.scenarios import scenario_from_dict
 from test_codegen import CFLAGS, CLaw, _gcc
 
 RTOL = 1e-12
-
-
-@pytest.fixture
-def _carried(monkeypatch):
-    """``c_code`` carries a pose reference (the features matrix's entry once this path is integrated)."""
-    monkeypatch.setitem(features.CARRIED, "c_code", features.CARRIED["c_code"] | {"pose_reference"})
 
 
 class CGuidance:
@@ -184,7 +174,7 @@ def test_c_guidance_is_guidance_loop_on_random_measurements(tmp_path, case, caps
     assert e1 <= RTOL and e2 <= RTOL and dx <= RTOL
 
 
-def test_station_keeping_cascade_is_the_kernel_s_run(tmp_path, _carried, capsys):
+def test_station_keeping_cascade_is_the_kernel_s_run(tmp_path, capsys):
     """bluerov2_station_keeping (the DVL-like noise, 10 Hz, allocation, the discrete integrator): at each tick
     the C guidance matches GuidanceLoop on the logged measurement, and the C law chained after it gives the
     kernel's logged tau_cmd."""
@@ -334,7 +324,7 @@ def _raw(name):
     return tomllib.loads(files("quasivel.data.scenarios").joinpath(f"{name}.toml").read_text())
 
 
-def test_cli_writes_the_guidance_for_a_pose_scenario(tmp_path, _carried):
+def test_cli_writes_the_guidance_for_a_pose_scenario(tmp_path):
     out = tmp_path / "rov"
     r = CliRunner().invoke(main, ["codegen", "bluerov2_station_keeping", "--out", str(out)])
     assert r.exit_code == 0, r.output
@@ -346,7 +336,7 @@ def test_cli_writes_the_guidance_for_a_pose_scenario(tmp_path, _carried):
     assert r.exit_code == 0 and not (tmp_path / "vel" / "qv_guidance.h").exists()
 
 
-def test_docs_guidance_block_is_the_header_and_the_main_loop_compiles(tmp_path, _carried):
+def test_docs_guidance_block_is_the_header_and_the_main_loop_compiles(tmp_path):
     """docs/codegen.md's guidance contract (in the header) and its cascade main loop (compiles and links)."""
     import re
     from pathlib import Path

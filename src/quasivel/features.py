@@ -93,7 +93,7 @@ CARRIED: dict[str, frozenset[str]] = {
     "tune": _BATCH,
     "certificate": _BATCH - _OTHER_LAWS,
     "realtime": _LAW | {"thrusters", "vertical_plane", "damping_terms", "pose_reference"},
-    "c_code": _LAW | {"thrusters", "vertical_plane", "damping_terms"},
+    "c_code": _LAW | {"thrusters", "vertical_plane", "damping_terms", "pose_reference"},
     "fmu_plant": _FMU_PLANT,
     "fmu_controller": _FMU_CONTROLLER,
     "fmu_closed_loop": _FMU_CLOSED_LOOP,

@@ -178,7 +178,6 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     from .c_gains import kind_name, tunable_parts
     from .c_model import coriolis_c, damping_terms_c, has_restoring, restoring_c
     from .checks import check_controller, dissipation_bounds
-    from ..guidance.references import refuse_pose
 
     from .. import features
 
