@@ -600,5 +600,5 @@ BATCH_PLAIN = {E6: batchE6_plain, Q6: batchQ6_plain, H3: batchH3_plain, V3: batc
 
 
 # the single evaluations and the real-time law (sim/_kernel_single.py) are part of this module's interface
-from ._kernel_single import (derivatives, derivatives_current, law, law_rt, law_v,  # noqa: E402, F401
+from ._kernel_single import (derivatives, law, law_rt, law_v,  # noqa: E402, F401
                              reference_table)

@@ -1,7 +1,7 @@
 """Single evaluations of the compiled blocks (for tests and the NumPy oracles) and the real-time law.
 
 Part of :mod:`quasivel.sim._kernel`'s interface (re-exported there): :func:`derivatives`,
-:func:`derivatives_current`, :func:`law`, :func:`law_v`, :func:`reference_table` and
+:func:`law`, :func:`law_v`, :func:`reference_table` and
 :func:`law_rt`, which :class:`quasivel.control.RealTimeLaw` locks to one signature.
 """
 
@@ -85,28 +85,6 @@ def derivatives(x, tau, nu_d, p, dx, cos_min=PITCH_SINGULARITY_MARGIN, vert=Fals
     """The closed-loop right-hand side in still water for a given nu_d (any n; ``vert``: the vertical plane;
     ``quat``: quaternion state); returns the status (SINGULAR inside ``cos_min``)."""
     return _derivatives_any(x, tau, nu_d, p, dx, cos_min, vert, quat)
-
-
-@jit
-def derivatives_current(x, tau, nu_d, vc, p, dx, v):
-    """The closed-loop right-hand side in the NED current ``vc = [v_c (3), v_c_dot (3)]`` for variant ``v``
-    (a run-time int here, for tests)."""
-    n = tau.shape[0]
-    T = np.zeros((1, 2 * n))
-    for i in range(n):
-        T[0, i] = nu_d[i]
-    CT = np.zeros((1, 6))
-    for i in range(6):
-        CT[0, i] = vc[i]
-    cs = np.ones(n)
-    cm = PITCH_SINGULARITY_MARGIN
-    if v == Q6:
-        return derivatives_v(x, tau, T, 0, CT, True, p, dx, 0, new_work(6, 7), cs, cm, False, Q6, 6, 7)
-    if v == E6:
-        return derivatives_v(x, tau, T, 0, CT, True, p, dx, 0, new_work(6, 6), cs, cm, False, E6, 6, 6)
-    if v == V3:
-        return derivatives_v(x, tau, T, 0, CT, True, p, dx, 0, new_work(3, 3), cs, cm, False, V3, 3, 3)
-    return derivatives_v(x, tau, T, 0, CT, True, p, dx, 0, new_work(3, 3), cs, cm, False, H3, 3, 3)
 
 
 # ----------------------------------------------------------------------------- real-time law
