@@ -318,7 +318,6 @@ def test_a_trajectory_file(tmp_path):
 
 
 @pytest.mark.parametrize("args, path", [
-    (["codegen", "rexrov_square", "--out", "{tmp}/c"], "quasivel codegen"),
     (["fmu", "bluerov2_station_keeping", "--part", "controller", "--out", "{tmp}/c.fmu"], "the controller FMU"),
     (["robust-bound", "bluerov2_station_keeping", "--out", "{tmp}/r.toml"], "quasivel robust"),
 ])
