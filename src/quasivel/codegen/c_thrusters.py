@@ -5,7 +5,7 @@ from the commanded thrust ``f_cmd`` to the delivered thrust ``f`` (``time_consta
 rate limit and its bounds, applied once per RK4 step, then ``tau = T f`` with the thruster
 configuration matrix T (n x k). The arithmetic is the compiled simulator's
 (:func:`quasivel.sim._kernel_blocks.thrust_update`, its constants from
-:func:`quasivel.sim.layout.act_structure`: ``alpha = exp(-dt / T_c)``, the rate limit
+``quasivel.sim.layout.act_structure``: ``alpha = exp(-dt / T_c)``, the rate limit
 times dt), so that the FMUs deliver the thrust ``quasivel run`` does. The contract::
 
     #define QVT_N 6     /* degrees of freedom */

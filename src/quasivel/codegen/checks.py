@@ -273,7 +273,7 @@ class DissipationRule:
 
     @property
     def why(self) -> str:
-        """Why a ``k_D`` is refused: the text after ``k_D = (...): `` in the FMU's message."""
+        """Why a ``k_D`` is refused: the text after ``k_D = (...):`` in the FMU's message."""
         if self.S is not None:
             return (f"Theorem 1 needs Upsilon^T D(nu) Upsilon + k_D > 0 where the reference goes, and it is not "
                     f"positive definite at {self.at}: raise k_D")
