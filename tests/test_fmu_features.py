@@ -100,12 +100,12 @@ def _closed_loop(fmu, sc) -> dict:
             "thrust": cols("thrust", k)}
 
 
-def _cosimulate(fmus, key, sc, tmp) -> dict:
+def cosimulate(plant_fmu, controller_fmu, sc, tmp, t_final: float = T_FINAL) -> dict:
     """Plant FMU + controller FMU in FMPy at h = the control period: the measurement into the law, f into the plant."""
     n, k, h = sc.plant.dof, len(sc.plant.thrusters), sc.control_period
-    plant = Slave(fmus[(key, "plant")], tmp, "plant").start()
-    ctrl = Slave(fmus[(key, "controller")], tmp, "ctrl").start()
-    steps = round(T_FINAL / h)
+    plant = Slave(plant_fmu, tmp, "plant").start()
+    ctrl = Slave(controller_fmu, tmp, "ctrl").start()
+    steps = round(t_final / h)
     got = {b: np.empty((steps + 1, m)) for b, m in (("eta", n), ("nu", n), ("f", k), ("tau", n))}
     for i in range(steps + 1):
         t = i * h
@@ -144,7 +144,7 @@ def test_closed_loop_fmu_is_quasivel_run(fmus, scenarios, runs, key):
 @pytest.mark.parametrize("key", ["rov", "gm", "hover"])
 def test_plant_and_controller_fmus_cosimulated_are_quasivel_run(fmus, scenarios, runs, key, tmp_path):
     sc, r = scenarios[key], runs[key]
-    got = _cosimulate(fmus, key, sc, tmp_path)
+    got = cosimulate(fmus[(key, "plant")], fmus[(key, "controller")], sc, tmp_path)
     ticks = slice(None, None, _hold(sc))
     diffs = {"eta": _rel(got["eta"], r.eta[ticks]), "nu": _rel(got["nu"], r.nu[ticks]),
              "tau": _rel(got["tau"], r.tau_cmd[ticks]), "f": _rel(got["f"], r.thrust_cmd[ticks])}

@@ -23,7 +23,6 @@ import quasivel as qv
 from helpers import builtin_dict
 from quasivel.codegen.fmu import build_fmu
 from quasivel.sim.scenarios import scenario_from_dict
-from test_fmu import Slave
 
 from fmpy import simulate_fmu  # noqa: E402
 
@@ -87,27 +86,9 @@ def test_closed_loop_fmu_is_quasivel_run(fmus, rov, run):
 
 
 def test_plant_and_controller_fmus_cosimulated_are_quasivel_run(fmus, rov, run, tmp_path):
-    n, k, h = 6, len(rov.plant.thrusters), rov.control_period
-    plant = Slave(fmus["plant"], tmp_path, "plant").start()
-    ctrl = Slave(fmus["controller"], tmp_path, "ctrl").start()
-    steps = round(T_FINAL / h)
-    got = {b: np.empty((steps + 1, m)) for b, m in (("eta", n), ("nu", n), ("tau", n), ("f", k))}
-    for i in range(steps + 1):
-        t = i * h
-        got["eta"][i], got["nu"][i] = plant.get("eta", n), plant.get("nu", n)
-        nu_d, nu_d_dot = rov.reference.evaluate(t)
-        for block, v in (("eta", plant.get("eta_m", n)), ("nu", plant.get("nu_m", n)), ("nu_d", nu_d),
-                         ("nu_d_dot", nu_d_dot)):
-            ctrl.set(block, v)
-        got["tau"][i], got["f"][i] = ctrl.get("tau", n), ctrl.get("f", k)
-        if i == steps:
-            break
-        plant.set("f", got["f"][i])
-        ctrl.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        plant.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-    assert plant.log == [] and ctrl.log == []
-    plant.close()
-    ctrl.close()
+    from test_fmu_features import cosimulate
+
+    got = cosimulate(fmus["plant"], fmus["controller"], rov, tmp_path, T_FINAL)
     diffs = {"eta": _rel(got["eta"], run.eta), "nu": _rel(got["nu"], run.nu), "tau": _rel(got["tau"], run.tau_cmd),
              "f": _rel(got["f"], run.thrust_cmd)}
     print(f"quaternion plant + controller FMUs against quasivel run over {T_FINAL:g} s, relative to the scale: "
