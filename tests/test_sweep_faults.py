@@ -99,17 +99,17 @@ def local_chunk_always_killing(ctx, samples):
     return _REAL_CHUNK(ctx, samples)
 
 
-def dask_chunk_killing_its_worker(ctx, samples):
+def dask_chunk_killing_its_worker(run_chunk, ctx, samples):
     """Runs on a Dask worker process: the chunk at KILL_AT kills the worker once (its nanny restarts it)."""
     if samples[0] == KILL_AT:
         _kill_once("dask")
-    return _REAL_DASK(ctx, samples)
+    return _REAL_DASK(run_chunk, ctx, samples)
 
 
-def dask_chunk_always_killing(ctx, samples):
+def dask_chunk_always_killing(run_chunk, ctx, samples):
     if samples[0] == KILL_AT:
         os.kill(os.getpid(), signal.SIGKILL)
-    return _REAL_DASK(ctx, samples)
+    return _REAL_DASK(run_chunk, ctx, samples)
 
 
 def numba_threads_in_a_chunk_thread():

@@ -48,18 +48,17 @@ from ..errors import ConfigError, GainError, QuasivelError
 from ..sim.scenarios import Scenario, load_scenario
 from ..sim.simulate import _steps
 from .sweep_store import AXIS_METRICS, SCALAR_METRICS, SCHEMA_VERSION
+from .worker_threads import limit_worker_threads, worker_threads
 from ..model.uncertainty import UncertaintySpec, load_spec
 
 __all__ = [
-    "SweepSummary", "run_sweep", "sweep_controller", "load_sweep_scenario", "limit_worker_threads",
-    "worker_threads", "SCHEMA_VERSION", "AXIS_METRICS", "SCALAR_METRICS",
+    "SweepSummary", "run_sweep", "sweep_controller", "load_sweep_scenario", "SCHEMA_VERSION",
+    "AXIS_METRICS", "SCALAR_METRICS",
 ]
 
 #: One chunk at a time per process: the kernel is already parallel, and the BLAS
 #: thread limit of the sampling is process-wide.
 _CHUNK_LOCK = threading.Lock()
-#: numba threads per chunk in a worker process (see limit_worker_threads); None in the sweep's own process.
-_THREAD_CAP: int | None = None
 
 
 # ----------------------------------------------------------------------------- controllers
@@ -192,10 +191,11 @@ def _run_chunk(ctx: _Context, samples: Sequence[int]) -> list[tuple]:
 
     # one chunk at a time per process; tiny matrices (6 x 6): BLAS threads only cost
     with _CHUNK_LOCK, threadpool_limits(1, user_api="blas"):
-        if _THREAD_CAP is not None:
+        cap = worker_threads()
+        if cap is not None:
             import numba
 
-            numba.set_num_threads(_THREAD_CAP)
+            numba.set_num_threads(cap)
         draws = [_draw(ctx, i) for i in samples]
         conds = [_conditions(ctx, i) for i in samples]
         valid = [k for k, (v, _, _) in enumerate(draws) if v is not None]
@@ -222,33 +222,6 @@ def _run_chunk(ctx: _Context, samples: Sequence[int]) -> list[tuple]:
                          *(_finite(res.metrics[m][b]) for m in SCALAR_METRICS),
                          *(_json(res.metrics[m][b]) for m in AXIS_METRICS)))
     return rows
-
-
-def limit_worker_threads(threads: int | None):
-    """Cap numba's threads for every chunk this process runs from now on (None: no cap).
-
-    numba's thread count is per thread, so the cap is applied by each chunk in
-    the thread that runs it (a Dask worker runs tasks in a pool of threads).
-    Set by the local workers' initializer and by the Dask worker plugin
-    :class:`quasivel.studies.sweep_dask.NumbaThreads`.
-
-    Parameters
-    ----------
-    threads : int or None
-        At least 1; more than numba's default count is reduced to it.
-    """
-    global _THREAD_CAP
-    if threads is None:
-        _THREAD_CAP = None
-        return
-    import numba
-
-    _THREAD_CAP = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
-
-
-def worker_threads() -> int | None:
-    """The cap set by :func:`limit_worker_threads` in this process, or None."""
-    return _THREAD_CAP
 
 
 def _init_worker(threads: int):
@@ -533,7 +506,7 @@ def run_sweep(
             bar.update(len(rows))
 
         if client is not None:
-            sweep_dask.run_dask(ctx, chunks, client, on_rows, (code, cpu))
+            sweep_dask.run_dask(_run_chunk, ctx, chunks, client, on_rows, (code, cpu))
         else:
             _run_local(ctx, chunks, workers, on_rows)
         counts = dict(con.execute("SELECT status, count(*) FROM runs GROUP BY status ORDER BY status"))

@@ -53,7 +53,7 @@ class NumbaThreads(distributed.WorkerPlugin):
     in all gets ``max(1, cores // T)`` numba threads per chunk (``cores``:
     numba's default thread count there, which ``NUMBA_NUM_THREADS`` sets).
     The cap is applied in the thread that runs each chunk (numba's thread count
-    is per thread), see :func:`quasivel.studies.sweep.limit_worker_threads`.
+    is per thread), see :func:`quasivel.studies.worker_threads.limit_worker_threads`.
 
     Parameters
     ----------
@@ -76,7 +76,7 @@ class NumbaThreads(distributed.WorkerPlugin):
         """
         import numba
 
-        from .sweep import limit_worker_threads
+        from .worker_threads import limit_worker_threads
 
         own = max(1, int(worker.state.nthreads))
         shared = max(own, int(self.threads_by_host.get(get_address_host(worker.address), own)))
@@ -112,19 +112,20 @@ def cluster_identity(client) -> tuple[str, str]:
     return code, cpus[0]
 
 
-def _chunk_on_worker(ctx, samples):
-    """Run one chunk on a worker; return its identity with the rows."""
-    from .sweep import _run_chunk
-
-    return distributed.get_worker().address, sweep_store.process_identity(), _run_chunk(ctx, samples)
+def _chunk_on_worker(run_chunk, ctx, samples):
+    """Run ``run_chunk(ctx, samples)`` on a worker; return the worker's identity with the rows."""
+    return distributed.get_worker().address, sweep_store.process_identity(), run_chunk(ctx, samples)
 
 
-def run_dask(ctx, chunks, client, on_rows, identity: tuple[str, str]):
+def run_dask(run_chunk, ctx, chunks, client, on_rows, identity: tuple[str, str]):
     """Run ``chunks`` on the cluster, at most two per worker thread (at least four) in flight.
 
     Parameters
     ----------
-    ctx : quasivel.studies.sweep._Context
+    run_chunk : callable
+        ``run_chunk(ctx, samples) -> rows``, a module-level function the workers can import
+        (the sweep passes its own chunk runner).
+    ctx : object
         Sent with every task.
     chunks : iterator of list of int
     client : distributed.Client
@@ -136,8 +137,8 @@ def run_dask(ctx, chunks, client, on_rows, identity: tuple[str, str]):
     Raises
     ------
     QuasivelError
-        A chunk killed its workers ``distributed.scheduler.allowed-failures`` times,
-        or came from a worker with other code or CPU.
+        A chunk killed its workers ``distributed.scheduler.allowed-failures`` times, and again
+        when it ran alone on the cluster, or came from a worker with other code or CPU.
     """
     hosts: dict[str, int] = {}
     nthreads = client.nthreads()
@@ -151,30 +152,54 @@ def run_dask(ctx, chunks, client, on_rows, identity: tuple[str, str]):
     limit = max(4, 2 * sum(nthreads.values()))
 
     def submit(ch):
-        f = client.submit(_chunk_on_worker, ctx, ch, pure=False)
+        f = client.submit(_chunk_on_worker, run_chunk, ctx, ch, pure=False)
         in_flight[f] = ch
         futures.add(f)
 
+    def accept(result):
+        addr, who, rows = result
+        if who != identity:
+            raise QuasivelError(f"Dask worker {addr} joined with other code or CPU ({who[0]}; {who[1]}) than the "
+                                f"sweep's ({identity[0]}; {identity[1]}); finished chunks are saved")
+        on_rows(rows)
+
     try:
-        for ch in chunks:
-            submit(ch)
-            if len(in_flight) >= limit:
-                break
-        for fut in futures:
-            ch = in_flight.pop(fut)
-            try:
-                addr, who, rows = fut.result()
-            except distributed.KilledWorker:
-                raise QuasivelError(f"the chunk of samples {ch[0]}..{ch[-1]} killed its Dask worker again and again "
-                                    "(out of memory?); finished chunks are saved") from None
-            fut.release()
-            if who != identity:
-                raise QuasivelError(f"Dask worker {addr} joined with other code or CPU ({who[0]}; {who[1]}) than the "
-                                    f"sweep's ({identity[0]}; {identity[1]}); finished chunks are saved")
-            on_rows(rows)
-            for nxt in chunks:
-                submit(nxt)
-                break
+        while True:
+            for ch in chunks:
+                submit(ch)
+                if len(in_flight) >= limit:
+                    break
+            if not in_flight:
+                return
+            # KilledWorker marks every chunk that was on a worker as often as it died, so it names the
+            # chunk that kills its workers and any chunk that shared a worker with it.  Each such chunk
+            # runs again alone on the cluster once the others are done: one that kills its worker then
+            # is the one, and is named; the others' rows are kept.
+            suspects = []
+            for fut in futures:
+                ch = in_flight.pop(fut)
+                try:
+                    result = fut.result()
+                except distributed.KilledWorker:
+                    suspects.append(ch)
+                    continue
+                fut.release()
+                accept(result)
+                if not suspects:
+                    for nxt in chunks:
+                        submit(nxt)
+                        break
+            for ch in suspects:
+                fut = client.submit(_chunk_on_worker, run_chunk, ctx, ch, pure=False)
+                in_flight[fut] = ch
+                try:
+                    result = fut.result()
+                except distributed.KilledWorker:
+                    raise QuasivelError(f"the chunk of samples {ch[0]}..{ch[-1]} killed its Dask worker again and "
+                                        "again (out of memory?); finished chunks are saved") from None
+                del in_flight[fut]
+                fut.release()
+                accept(result)
     finally:
         if in_flight:
             client.cancel(list(in_flight))
