@@ -52,7 +52,7 @@ import numba as nb
 import numpy as np
 
 from quasivel.model.kinematics import PITCH_SINGULARITY_MARGIN
-from quasivel.sim._kernel_metrics import (AFTER, AXIS_METRICS, FLAGS, SCALAR_METRICS, accumulate,  # noqa: F401
+from quasivel.engine._kernel_metrics import (AFTER, AXIS_METRICS, FLAGS, SCALAR_METRICS, accumulate,  # noqa: F401
                               finish_metrics, inline, metrics_size)
 
 RefArrays = namedtuple("RefArrays", "offset terms times values")

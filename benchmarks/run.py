@@ -35,7 +35,7 @@ HERE = Path(__file__).parent
 sys.path.insert(0, str(HERE))
 
 import quasivel as qv  # noqa: E402
-from quasivel.sim import _kernel  # noqa: E402
+from quasivel.engine import _kernel  # noqa: E402
 from numpy_baseline import simulate_numpy  # noqa: E402
 
 PY = sys.executable

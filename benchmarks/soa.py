@@ -3,7 +3,7 @@
 Prints, for 1,000 perturbed case3 runs (dt = 10 ms, 60 s; the plants of ``benchmarks/run.py``
 benchmark 2):
 
-* vehicle-steps/s of the runs through :func:`quasivel.sim._kernel_soa.run_batch_soa` on all cores,
+* vehicle-steps/s of the runs through :func:`quasivel.engine._kernel_soa.run_batch_soa` on all cores,
   of the scalar batch kernel (``_kernel.BATCH``) on all cores, and of the same runs one by one
   through ``qv.simulate`` on one core (a sample of them), measured in this process, and the ratios;
 * the largest differences: SoA final states against ``qv.simulate`` (the sample), SoA metrics
@@ -28,8 +28,9 @@ import numba as nb
 import numpy as np
 
 import quasivel as qv
-from quasivel.sim import _kernel, _kernel_soa, batch
-from quasivel.sim._kernel_soa_math import LANES, W
+from quasivel.engine import _kernel, _kernel_soa
+from quasivel.sim import batch
+from quasivel.engine._kernel_soa_math import LANES, W
 
 QUICK = "--quick" in sys.argv
 
@@ -121,7 +122,7 @@ def packed_share(asm: str) -> dict:
 
 def hot_loop_asm() -> str:
     """Assembly of one group's advance (the parallel entry's body), compiled here without the cache."""
-    from quasivel.sim._kernel_soa import SOA_FLAGS, Features, _advance_group, slp_vectorize
+    from quasivel.engine._kernel_soa import SOA_FLAGS, Features, _advance_group, slp_vectorize
 
     @nb.njit(cache=False, **SOA_FLAGS)
     def probe(S, T, i0, i1, n_steps, t0, dt, hold, Xo, MTo, status, steps, INFO):

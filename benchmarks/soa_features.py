@@ -23,7 +23,7 @@ import numpy as np
 
 import quasivel as qv
 from quasivel.model.allocation_kernel import allocate_qp
-from quasivel.sim import _kernel, _kernel_soa
+from quasivel.engine import _kernel, _kernel_soa
 
 from soa import median_time, packed_batch, perturbed_case3, rel_diff, run_engine
 

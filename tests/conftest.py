@@ -1,11 +1,9 @@
 import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
-# Batches run on the scalar engine unless a test asks for the vectorized one (engine="soa"/"auto":
-# tests/test_batch_soa.py, tests/test_batch.py). Each vectorized entry takes minutes to compile cold
-# (LLVM's SLP vectorizer on W unrolled lanes); compiled in every test process that happens to run a
-# batch, they were most of a cold `make test`. Subprocesses (sweep workers) inherit the setting.
-os.environ.setdefault("QUASIVEL_BATCH_ENGINE", "scalar")
+# Batches run on the engine users get (``engine="auto"``: the vectorized kernel wherever it carries
+# the scenario). `make test` compiles every entry first (`quasivel warmup`), so no test process
+# pays for a vectorized entry's compile; tests that need one engine ask for it (engine="scalar").
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -6,8 +6,8 @@ from click.testing import CliRunner
 
 import quasivel as qv
 from quasivel.sim import metrics
-from quasivel.sim import _kernel
-from quasivel.sim._structures import law_extras
+from quasivel.engine import _kernel
+from quasivel.engine.structures import law_extras
 from quasivel.cli import main
 from quasivel.control import (ComputedTorqueController, PIDController, SlidingModeController,
                                   gvc_axis_polynomial, make_controller, matched_controller)

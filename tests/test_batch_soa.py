@@ -1,6 +1,6 @@
-"""The structure-of-arrays batch kernel (sim/_kernel_soa.py) against the scalar batch kernel and single runs.
+"""The structure-of-arrays batch kernel (engine/_kernel_soa.py) against the scalar batch kernel and single runs.
 
-Each run of :func:`quasivel.sim._kernel_soa.run_batch_soa` must equal the scalar kernel's run on the
+Each run of :func:`quasivel.engine._kernel_soa.run_batch_soa` must equal the scalar kernel's run on the
 same packed arrays: the same status, steps and stopping quantity, and the final state and every
 metric within 1e-12 relative to the scale of that quantity over the batch (the SoA kernel computes
 sin/cos with its own polynomials and without reassociation, so it is not bit-identical). The batches
@@ -17,10 +17,11 @@ import numpy as np
 import pytest
 
 import quasivel as qv
-from quasivel.sim import _kernel, _kernel_soa, batch
-from quasivel.sim._kernel_metrics import AXIS_METRICS, metrics_size
-from quasivel.sim._kernel_soa_blocks import _NA, check_layout
-from quasivel.sim._kernel_soa_math import REDUCE_MAX, W, needs_libm, sincos
+from quasivel.engine import _kernel, _kernel_soa
+from quasivel.sim import batch
+from quasivel.engine._kernel_metrics import AXIS_METRICS, metrics_size
+from quasivel.engine._kernel_soa_blocks import _NA, check_layout
+from quasivel.engine._kernel_soa_math import REDUCE_MAX, W, needs_libm, sincos
 
 RTOL = 1e-12
 

@@ -21,7 +21,8 @@ from click.testing import CliRunner
 import quasivel as qv
 from quasivel.cli import main
 from quasivel.codegen import c_law, control_period, write_c_law
-from quasivel.codegen.c_law import RESULT_CODES, c_double
+from quasivel.codegen.c_law import RESULT_CODES
+from quasivel.codegen.c_literals import c_double
 from quasivel.control import PIDController
 from quasivel.sim.scenarios import scenario_from_dict
 

@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import quasivel as qv
-from quasivel.sim import _kernel
-from quasivel.sim._structures import law_extras
+from quasivel.engine import _kernel
+from quasivel.engine.structures import law_extras
 
 VEHICLES = {name: qv.load_vehicle(name) for name in qv.builtin_vehicles()}
 

@@ -24,7 +24,7 @@ from quasivel.codegen.checks import GAIN_RULES, LIMIT_RULES, format_value, initi
 from quasivel.codegen.c_gains import kind_name
 from quasivel.codegen.fmu import build_fmu
 from quasivel.control import RealTimeLaw
-from quasivel.sim import layout
+from quasivel.engine import layout
 from quasivel.sim.scenario_tables import check_dissipativity
 from quasivel.sim.scenarios import scenario_from_dict
 

@@ -140,6 +140,6 @@ def test_a_gain_of_1e300_is_refused_on_every_path(tmp_path, path):
 @pytest.mark.parametrize("module", ["quasivel.model.vehicle_file", "quasivel.model.vehicle", "quasivel.model.thrusters"])
 def test_each_model_module_imports_first(module):
     """No half-built module: vehicle.py re-exports vehicle_file's readers lazily (they import each other)."""
-    p = subprocess.run([sys.executable, "-c", f"import {module}; from quasivel.model.vehicle import load_vehicle; "
+    p = subprocess.run([sys.executable, "-c", f"import {module}; from quasivel.model.vehicle_file import load_vehicle; "
                         "load_vehicle('bluerov2_heavy')"], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr

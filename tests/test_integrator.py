@@ -112,7 +112,7 @@ def _eta0(theta_deg):
 
 def test_one_constant_for_the_pitch_singularity():
     """theta within 0.57 deg of +-90 deg (|tan theta| > 100); Tzyx, the kernel and the checks share it."""
-    from quasivel.sim import _kernel
+    from quasivel.engine import _kernel
     from quasivel.sim.simulate import plant_arrays
 
     assert PITCH_MARGIN == pytest.approx(1e-2)

@@ -1,4 +1,4 @@
-"""trajectory.mat and trajectory.parquet (issue 9 point 4): ``Result.to_mat``, ``Result.to_parquet``
+"""trajectory.mat and trajectory.parquet (issue 9 point 4): ``write_mat``, ``write_parquet``
 and ``quasivel run --format``.
 
 The files are read back with readers independent of the writers (``scipy.io.loadmat``; pyarrow's
@@ -16,6 +16,8 @@ from click.testing import CliRunner
 
 import quasivel as qv
 from quasivel.cli import main
+from quasivel.io.mat import write_mat
+from quasivel.io.parquet import write_parquet
 from quasivel.io.formats import FORMATS, parse_formats
 from quasivel.io.parquet import METADATA_KEY
 
@@ -38,7 +40,7 @@ def result3():
 
 
 def test_mat_round_trip_equals_the_result_exactly(result, tmp_path):
-    path = result.to_mat(tmp_path / "r.mat")
+    path = write_mat(result, tmp_path / "r.mat")
     m = sio.loadmat(path)  # the raw MATLAB view: every variable 2-D
     K, n = result.nu.shape
     assert m["t"].shape == (K, 1) and m["lyapunov"].shape == (K, 1)
@@ -53,7 +55,7 @@ def test_mat_round_trip_equals_the_result_exactly(result, tmp_path):
 
 def test_mat_metadata_struct(result, result3, tmp_path):
     for r in (result, result3):
-        md = sio.loadmat(r.to_mat(tmp_path / "r.mat"), simplify_cells=True)["metadata"]
+        md = sio.loadmat(write_mat(r, tmp_path / "r.mat"), simplify_cells=True)["metadata"]
         assert md["scenario"] == r.metadata["scenario"]
         assert md["vehicle"] == r.metadata["vehicle"] and md["controller"] == r.metadata["controller"]
         assert md["dt"] == r.metadata["dt"] and md["dof"] == r.dof and md["samples"] == len(r.t)
@@ -70,7 +72,7 @@ def test_mat_metadata_struct(result, result3, tmp_path):
 
 
 def test_parquet_has_exactly_the_csv_columns(result, tmp_path):
-    table = pq.read_table(result.to_parquet(tmp_path / "r.parquet"))
+    table = pq.read_table(write_parquet(result, tmp_path / "r.parquet"))
     csv = pacsv.read_csv(result.to_csv(tmp_path / "r.csv"))
     cols = result.columns()
     assert table.column_names == list(cols) == csv.column_names

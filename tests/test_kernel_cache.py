@@ -41,7 +41,7 @@ def test_edited_inlined_block_recompiles(tmp_path):
     shutil.copytree(PKG, root / "quasivel", ignore=shutil.ignore_patterns("__pycache__"))
     cache = tmp_path / "cache"
     first = _run(root, cache)
-    block = root / "quasivel" / "sim" / "_kernel_plant.py"
+    block = root / "quasivel" / "engine" / "_kernel_plant.py"
     text = block.read_text()
     old = "dx[do + 4] = cphi * q - sphi * r"
     assert text.count(old) == 1, "the E6 pitch kinematics line moved: update this test"
@@ -64,7 +64,7 @@ def test_key_covers_every_kernel_module():
         if compiled.search(p.read_text()):
             rel = p.relative_to(PKG).as_posix()
             assert rel in files, f"{rel} defines compiled code but is not in the cache key"
-    for needed in ("sim/_kernel_plant.py", "sim/_kernel_law.py", "sim/_kernel_blocks.py", "model/kinematics.py",
+    for needed in ("engine/_kernel_plant.py", "engine/_kernel_law.py", "engine/_kernel_blocks.py", "model/kinematics.py",
                    "model/allocation.py"):
         assert needed in files
 

@@ -6,14 +6,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import quasivel as qv
-from quasivel.sim import _kernel, _kernel_plant
+from quasivel.engine import _kernel, _kernel_plant
 from quasivel.model.kinematics import J, Rzyx, Smtrx, Tzyx
 from quasivel.sim.simulate import plant_arrays
 import math
 import warnings
 
 from quasivel.model.dissipativity import damping_check, dissipativity_margin
-from quasivel.model.vehicle import GRAVITY, coriolis_matrix, rigid_body_inertia, vehicle_from_dict
+from quasivel.model.vehicle import GRAVITY, coriolis_matrix, rigid_body_inertia
+from quasivel.model.vehicle_file import vehicle_from_dict
 
 VEHICLES = {name: qv.load_vehicle(name) for name in qv.builtin_vehicles()}
 vel = st.floats(-5, 5, allow_nan=False)

@@ -13,7 +13,8 @@ import pytest
 from quasivel.errors import ConfigError
 from quasivel.model.kinematics import J, J_vertical
 from quasivel.model.thrusters import Thruster
-from quasivel.model.vehicle import Vehicle, coriolis_matrix, vehicle_from_dict
+from quasivel.model.vehicle import Vehicle, coriolis_matrix
+from quasivel.model.vehicle_file import vehicle_from_dict
 
 PLANES = {"horizontal": [0, 1, 5], "vertical": [0, 2, 4]}
 

@@ -203,7 +203,8 @@ def test_features_off_keywords_are_bit_identical():
 def test_plain_entry_equals_the_entry_with_features(case, monkeypatch):
     """With every feature off, simulate runs the entry with the features compiled out; the entry that carries
     them (switched off at run time) gives the same run to the bit, for every controller, and so does the batch."""
-    from quasivel.sim import _kernel, simulate as simulate_mod
+    from quasivel.engine import _kernel
+    from quasivel.sim import simulate as simulate_mod
 
     used = []
     real = simulate_mod.kernel_for

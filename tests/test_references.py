@@ -19,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import quasivel as qv
-from quasivel.sim import _kernel
+from quasivel.engine import _kernel
 
 PI = np.pi
 

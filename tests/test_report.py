@@ -16,7 +16,7 @@ import pytest
 
 from quasivel.sim import metrics
 from quasivel.io import report
-from quasivel.sim._kernel import AXIS_METRICS, SCALAR_METRICS, metrics_size
+from quasivel.engine._kernel import AXIS_METRICS, SCALAR_METRICS, metrics_size
 from quasivel.errors import ConfigError
 from quasivel.sim.scenarios import load_scenario
 from quasivel.sim.simulate import Result

@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import quasivel as qv
-from quasivel.sim import _kernel
-from quasivel.sim._structures import law_extras
+from quasivel.engine import _kernel
+from quasivel.engine.structures import law_extras
 from quasivel.sim import metrics as qm
 from quasivel.errors import ConfigError, GainError
 

@@ -24,7 +24,8 @@ from quasivel.io.report import every_kth_sample, paper, write_run
 from quasivel.sim.scenarios import load_scenario
 from quasivel.sim.simulate import Result
 from quasivel.model.structure import ZERO_RTOL, format_structure, rigid_body_terms, upsilon_structure
-from quasivel.model.vehicle import Vehicle, builtin_vehicles, load_vehicle
+from quasivel.model.vehicle import Vehicle
+from quasivel.model.vehicle_file import builtin_vehicles, load_vehicle
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

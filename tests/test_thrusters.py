@@ -7,7 +7,8 @@ import pytest
 
 from quasivel.errors import ConfigError
 from quasivel.model.thrusters import Actuators, Thruster, thrust_step, thruster_matrix
-from quasivel.model.vehicle import Vehicle, vehicle_from_dict
+from quasivel.model.vehicle import Vehicle
+from quasivel.model.vehicle_file import vehicle_from_dict
 
 # BlueROV2 Heavy, vectored-6DOF layout: the published configuration matrix (Wu 2018, Flinders
 # University PhD thesis, p. 39; ../shared/sources.md), rows X Y Z K M N, columns thrusters 1-8.

@@ -559,7 +559,7 @@ def test_scenario_simulate_bad_override_names_the_key():
 def test_every_vehicle_key_can_be_overridden_in_a_scenario():
     """[plant] accepts each parameter of a vehicle file, so a scenario can change any of them."""
     from quasivel.sim.scenarios import _PlantFile
-    from quasivel.model.vehicle import _VehicleFile
+    from quasivel.model.vehicle_file import _VehicleFile
 
     assert set(_VehicleFile.model_fields) - {"name", "dof"} <= set(_PlantFile.model_fields)
 

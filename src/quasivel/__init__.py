@@ -55,8 +55,8 @@ _EXPORTS = {
     "simulate_closed_loop": ".sim.simulate",
     "simulate_ivp": ".sim.simulate",
     "Vehicle": ".model.vehicle",
-    "builtin_vehicles": ".model.vehicle",
-    "load_vehicle": ".model.vehicle",
+    "builtin_vehicles": ".model.vehicle_file",
+    "load_vehicle": ".model.vehicle_file",
     "to_iosystem": ".interop.control",
 }
 
@@ -73,18 +73,9 @@ if TYPE_CHECKING:  # static analysers and IDEs see the eager imports
     from .sim.scenarios import Scenario, builtin_scenarios, load_scenario
     from .sim.api import simulate
     from .sim.simulate import Result, simulate_closed_loop, simulate_ivp
-    from .model.vehicle import Vehicle, builtin_vehicles, load_vehicle
+    from .model.vehicle import Vehicle
+    from .model.vehicle_file import builtin_vehicles, load_vehicle
     from .interop.control import to_iosystem
-
-
-def _version() -> str:
-    """The installed distribution's version: the one source is ``version`` in pyproject.toml."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("quasivel")
-    except PackageNotFoundError:  # a source tree on sys.path that was never installed
-        return "0+unknown"
 
 
 def __getattr__(name: str):
@@ -98,7 +89,9 @@ def __getattr__(name: str):
     if name in _EXPORTS:
         value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
     elif name == "__version__":
-        value = _version()
+        from ._version import version
+
+        value = version()
     elif not name.startswith("__") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
         return importlib.import_module(f"{__name__}.{name}")
     else:

@@ -37,7 +37,7 @@ ENV = "NUMBA_CACHE_DIR"
 ROOT = Path(__file__).resolve().parent
 #: The modules that define compiled functions (globs relative to the package); what they import
 #: from quasivel is added by :func:`kernel_sources`.
-KERNEL_GLOBS = ("sim/_kernel*.py", "model/allocation_kernel.py")
+KERNEL_GLOBS = ("engine/_kernel*.py", "model/allocation_kernel.py")
 #: Directories of other keys unused for this many days are pruned.
 PRUNE_DAYS = 30
 

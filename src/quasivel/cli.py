@@ -274,7 +274,7 @@ def compare(scenario, controllers, out, dt, t_final, log_every, no_plots):
 @main.command()
 def vehicles():
     """List the built-in vehicles."""
-    from .model.vehicle import builtin_vehicles, load_vehicle
+    from .model.vehicle_file import builtin_vehicles, load_vehicle
 
     for name in builtin_vehicles():
         v = load_vehicle(name)
@@ -291,7 +291,7 @@ def show(vehicle):
     the law keeps.
     """
     from .model.structure import format_structure, upsilon_structure
-    from .model.vehicle import load_vehicle
+    from .model.vehicle_file import load_vehicle
 
     v = load_vehicle(vehicle)
     click.echo(v.summary())

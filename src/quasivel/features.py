@@ -72,7 +72,7 @@ _OTHER_LAWS = frozenset({"law_pid", "law_smc", "law_computed_torque"})
 _PLANT_SIDE = frozenset({"current", "thruster_dynamics", "sensor_noise", "sensor_bias", "sensor_delay"})
 _BATCH = _ALL
 #: The vectorized kernel: the law (28) (gvc, slotine_li) with (37), E6/H3/V3, and a current, thrusters and
-#: sensors in 6 DOF (:func:`quasivel.sim._kernel_soa.soa_supported` is the kernel's own statement of it).
+#: sensors in 6 DOF (:func:`quasivel.engine._kernel_soa.soa_supported` is the kernel's own statement of it).
 _VECTORIZED = frozenset({"current", "thrusters", "thruster_dynamics", "sensor_noise", "sensor_bias",
                          "sensor_rate", "sensor_delay", "discrete_integrator", "horizontal_plane",
                          "vertical_plane", "beta", "saturation", "law_gvc", "law_slotine_li"})

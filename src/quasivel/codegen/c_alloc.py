@@ -9,8 +9,8 @@ thrust bounds ``f_min``, ``f_max`` and weights ``w`` baked in as ``static const`
 tolerances as macros. The kernel's scratch arrays become fixed-size arrays on the stack
 (``QV_MM = max(QV_N, QV_K)``; 5.2 kB for k = 16 in 6 DOF), so the C allocates nothing.
 
-What the law allocates is what the kernel allocates (:func:`quasivel.sim._kernel.advance`,
-:func:`quasivel.sim._kernel_blocks.allocate_into`): the law's saturated ``tau``, once per control
+What the law allocates is what the kernel allocates (:func:`quasivel.engine._kernel.advance`,
+:func:`quasivel.engine._kernel_blocks.allocate_into`): the law's saturated ``tau``, once per control
 tick. The result is the commanded thrust ``f_cmd``; the thrusters' lag and rate limit are the
 plant's and are not generated. The C functions are in ``qv_alloc.c`` next to this module
 (pasted into ``qv_law.c``; it is not compiled alone).
@@ -67,7 +67,7 @@ def c_alloc(scenario) -> CAlloc | None:
     scenario : Scenario
         Its plant's thrusters (``thruster_matrix``, ``f_min``, ``f_max``) and ``[actuators]``
         (``method``, ``weights``), read as the kernel reads them
-        (:func:`quasivel.sim._structures.act_structure`).
+        (:func:`quasivel.engine.structures.act_structure`).
 
     Raises
     ------
@@ -76,8 +76,8 @@ def c_alloc(scenario) -> CAlloc | None:
     """
     from ..model.allocation import ATTAIN_RTOL, MULT_RTOL, STRICT_RTOL
     from ..model.allocation_kernel import CHOL_RESIDUAL, CHOL_RTOL, RANK_RTOL
-    from ..sim.layout import METHODS, act_structure
-    from .c_law import c_array, c_double
+    from ..engine.layout import METHODS, act_structure
+    from .c_literals import c_array, c_double
 
     act = act_structure(scenario.plant, scenario.options.get("actuators"), scenario.options["dt"])
     k = int(act.T.shape[1])

@@ -82,7 +82,7 @@ def fmi2_config(part: str, n: int, guid: str, variables, defines: dict[str, str]
     dissipation : DissipationRule, optional
         Checked on the ``k_D_*`` parameters (``QV_VR_K_D``) at ``fmi2ExitInitializationMode``.
     """
-    from .c_law import c_double
+    from .c_literals import c_double
 
     rules = list(rules) if rules is not None else [None] * len(variables)
     kinds = {"output": "QV_OUTPUT", "input": "QV_INPUT", "parameter": "QV_PARAMETER"}

@@ -27,7 +27,7 @@ import numpy as np
 
 __all__ = ["gain_blocks", "kind_name", "tunable_parts"]
 
-#: Per law kind (quasivel.sim._kernel's constants, by name): (gain, its description with units, target).
+#: Per law kind (quasivel.engine._kernel's constants, by name): (gain, its description with units, target).
 _TABLE = {
     "LAW28": (("k_D", "velocity gain k_D of (13), quasi-velocity axis {i}", "K_D"),
               ("k_I", "integral gain k_I of (13), axis {i}", "k_I"),
@@ -49,9 +49,9 @@ def kind_name(kind: int) -> str:
     Parameters
     ----------
     kind : int
-        ``quasivel.sim.layout.LAW28``, ``PID``, ...
+        ``quasivel.engine.layout.LAW28``, ``PID``, ...
     """
-    from ..sim import layout
+    from ..engine import layout
 
     return next(name for name in _TABLE if getattr(layout, name) == kind)
 
@@ -64,7 +64,7 @@ def gain_blocks(controller, kind: int) -> tuple:
     controller : controller object
         Its gain attributes (``k_D``, ``K_P``, ...), as the scenario gave them.
     kind : int
-        The packed law's kind (``quasivel.sim._kernel.LAW28``, ``PID``, ...).
+        The packed law's kind (``quasivel.engine._kernel.LAW28``, ``PID``, ...).
     """
     return tuple((name, np.array(getattr(controller, name), dtype=float).ravel(), what)
                  for name, what, _ in _TABLE[kind_name(kind)])
@@ -84,7 +84,7 @@ def tunable_parts(controller, kind: int) -> dict:
     kind : int
         As in :func:`gain_blocks`.
     """
-    from .c_law import c_array
+    from .c_literals import c_array
     from .checks import gain_rule
 
     blocks = gain_blocks(controller, kind)

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from .c_law import c_array, c_double
+from .c_literals import c_array, c_double
 
 __all__ = ["CGuidance", "c_guidance", "write_c_guidance", "GUIDANCE_CODES"]
 
@@ -96,7 +96,7 @@ def c_guidance(scenario) -> CGuidance:
     ConfigError
         The reference is a velocity reference (no guidance).
     """
-    from .. import __version__
+    from .._version import version
     from ..guidance.references import PoseReference
     from ..model.kinematics import PITCH_SINGULARITY_MARGIN
 
@@ -124,7 +124,7 @@ def c_guidance(scenario) -> CGuidance:
         c_array("qv_g_poses", ref.poses, f"target r_i at the breakpoints, {rows} x {n} row-major (m, rad)",
                 per_line=n),
     ])
-    origin = f"{Path(scenario.source).name if scenario.source else 'scenario ' + scenario.name} by quasivel {__version__}"
+    origin = f"{Path(scenario.source).name if scenario.source else 'scenario ' + scenario.name} by quasivel {version()}"
     form = {None: "6 DOF", "horizontal": "3 DOF (x, y, psi)", "vertical": "3 DOF (x, z, theta: the vertical plane)"}
     tag = f"guidance of scenario {scenario.name} ({ref.kind} reference, {form[plane]})"
     header = _HEADER.format(tag=tag, origin=origin, n=n, dt=c_double(dt), hold=hold, period=c_double(hold * dt),

@@ -1,13 +1,13 @@
 """The control law of a scenario as dependency-free C99: ``qv_law.h`` and ``qv_law.c``.
 
-The generated step mirrors the compiled kernel's law (:func:`quasivel.sim._kernel.law_n`):
+The generated step mirrors the compiled kernel's law (:func:`quasivel.engine._kernel.law_n`):
 ``tau_cmd = M a_r + C(nu) v_c + D(nu) v_c + g(eta) + K_D s + k_I z (+ the kind's extra term)``
 with ``s = nu~ + Lambda z`` (C(nu), g(eta) and the extra damping terms of D(nu) in the form of
 the controller's model, 6 DOF or either 3-DOF plane: :mod:`quasivel.codegen.c_model`), the robust
 term ``Upsilon^-T (beta o sat(Upsilon^-1 s / phi))`` of (37) where the scenario has a ``beta``,
 and tau clipped to ``+-tau_max`` where it saturates.
 Its constants are the controller's packed array (``kernel_arrays()``), cut at the offsets of
-:func:`quasivel.sim._kernel.law_layout` (the one description of that layout) into named
+:func:`quasivel.engine._kernel.law_layout` (the one description of that layout) into named
 ``static const`` arrays, each number printed with ``%.17g`` (it reads back to the same double).
 
 The controller state is explicit, as in the closed loop: ``z`` (14) and a PID's memory (the
@@ -23,45 +23,21 @@ and ``qv_law_thrust`` writes nothing and returns 0. The contract is in docs/code
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
+from .c_literals import c_array, c_double
 
 if TYPE_CHECKING:
     from .checks import DissipationRule, Rule
 
-__all__ = ["CLaw", "c_law", "control_period", "write_c_law", "c_double", "c_array", "RESULT_CODES"]
+__all__ = ["CLaw", "c_law", "control_period", "write_c_law", "RESULT_CODES"]
 
 #: Codes ``qv_law_step`` returns (0 is success); the header defines them by these names.
 RESULT_CODES = {"QV_OK": 0, "QV_ERR_ETA": 1, "QV_ERR_NU": 2, "QV_ERR_NU_D": 3, "QV_ERR_NU_D_DOT": 4,
                 "QV_ERR_RESULT": 5}
-
-
-def c_double(x: float) -> str:
-    """A C double literal that reads back as exactly ``x``: ``%.17g``, ``HUGE_VAL`` for +-inf.
-
-    Parameters
-    ----------
-    x : float
-        A finite number, or +-inf (an axis without saturation).
-
-    Raises
-    ------
-    ConfigError
-        For NaN, which no law constant may be.
-    """
-    x = float(x)
-    if math.isnan(x):
-        raise ConfigError("a constant of the law is NaN: cannot generate C for it")
-    if math.isinf(x):
-        return "HUGE_VAL" if x > 0 else "-HUGE_VAL"
-    s = "%.17g" % x
-    if not any(ch in s for ch in ".en"):
-        s += ".0"  # a double literal (and -0.0 keeps its sign)
-    return s
 
 
 def control_period(scenario) -> float:
@@ -124,28 +100,6 @@ class CLaw:
     dissipation: DissipationRule | None = None
 
 
-def c_array(name: str, values, comment: str, per_line: int = 6) -> str:
-    """A ``static const double name[]`` definition of ``values`` (flattened) under a comment.
-
-    Parameters
-    ----------
-    name : str
-        The C identifier.
-    values : array_like
-        The numbers (:func:`c_double` each).
-    comment : str
-        What they are, with units.
-    per_line : int
-        Numbers per line.
-    """
-    import numpy as np
-
-    vals = [c_double(v) for v in np.asarray(values, dtype=float).ravel()]
-    rows = [", ".join(vals[i:i + per_line]) for i in range(0, len(vals), per_line)]
-    body = ",\n    ".join(rows)
-    return f"/* {comment} */\nstatic const double {name}[{len(vals)}] = {{\n    {body}\n}};\n"
-
-
 def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLaw:
     """Generate the C law of ``scenario`` (its own controller, or ``controller`` by name).
 
@@ -173,7 +127,7 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     """
     import numpy as np
 
-    from ..sim import layout
+    from ..engine import layout
     from .c_alloc import c_alloc
     from .c_gains import kind_name, tunable_parts
     from .c_model import coriolis_c, damping_terms_c, has_restoring, restoring_c
@@ -203,12 +157,12 @@ def c_law(scenario, controller: str | None = None, tunable: bool = False) -> CLa
     tun = tunable_parts(ctrl, kind) if tunable else None
     k = 0 if alloc is None else alloc.k
     method = "none" if alloc is None else alloc.method
-    from .. import __version__
+    from .._version import version
 
     origin = Path(scenario.source).name if scenario.source else f"scenario {scenario.name}"
     form = {None: "", "horizontal": " (surge, sway, yaw)", "vertical": " (surge, heave, pitch: the vertical plane)"}
     tag = f"{ctrl.name} law of scenario {scenario.name}, {n} DOF{form[plane if n == 3 else None]}"
-    origin = f"{origin} by quasivel {__version__}"
+    origin = f"{origin} by quasivel {version()}"
     header = _HEADER.format(tag=tag, origin=origin, n=n, period=c_double(h), name=ctrl.name,
                             saturated=int(saturated), robust=int(robust), k=k, allocation=int(k > 0),
                             method=method, tunable=int(tunable), tun_doubles=tun["doubles"] if tun else "",
@@ -365,7 +319,7 @@ _F_ALLOCATE = """\
 """
 _SOURCE = """\
 /* qv_law.c: the {tag}, generated by `quasivel codegen` from {origin}.
- * The law of quasivel.sim._kernel.law_n; do not edit (regenerate). Build: cc -std=c99 -O2 -c qv_law.c (link -lm).
+ * The law of quasivel.engine._kernel.law_n; do not edit (regenerate). Build: cc -std=c99 -O2 -c qv_law.c (link -lm).
  */
 #include <math.h>
 

@@ -3,7 +3,7 @@
 The controller's own model (the hats of (34)) enters the law of :mod:`quasivel.codegen.c_law` as
 ``C(nu) v_c + D(nu) v_c + g(eta)``. What differs between the forms of the model is written here,
 each snippet the compiled kernel's function transcribed term for term and in its order
-(:mod:`quasivel.sim._kernel_plant`, inlined into :func:`quasivel.sim._kernel.law_n`):
+(:mod:`quasivel.engine._kernel_plant`, inlined into :func:`quasivel.engine._kernel.law_n`):
 
 * ``C(nu) v`` (Fossen 2011, Thm. 3.2; ``coriolis_times``): 6 DOF, the horizontal plane
   ``nu = [u, v, r]`` and the vertical plane ``nu = [u, w, q]`` (the 6-DOF C restricted to
@@ -13,7 +13,7 @@ each snippet the compiled kernel's function transcribed term for term and in its
 * the model's ``[[damping_terms]]`` ``D(nu)[i, j] += c |nu_k|^p`` (rows ``[i, j, k, p, c]``,
   p 1 or 2; ``add_damping_terms``): one statement per term, its constant printed with ``%.17g``,
   added after ``D_lin + D_quad |nu|`` and before ``g(eta)``, as the kernel adds them. A
-  model-free law (PID) has none, as :func:`quasivel.sim._structures.law_extras` packs none.
+  model-free law (PID) has none, as :func:`quasivel.engine.structures.law_extras` packs none.
 """
 
 from __future__ import annotations
@@ -143,7 +143,7 @@ def damping_terms_c(terms, labels, out: str = "tc", nu: str = "nu", v: str = "v_
     """
     import numpy as np
 
-    from .c_law import c_double
+    from .c_literals import c_double
 
     rows = np.asarray(terms, dtype=float).reshape(-1, 5)
     if not len(rows):

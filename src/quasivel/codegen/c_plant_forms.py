@@ -1,6 +1,6 @@
 """The form-dependent parts of the generated C plant (:mod:`quasivel.codegen.c_plant`), by form of the model.
 
-Each snippet is the compiled kernel's plant (:func:`quasivel.sim._kernel_plant.derivatives_v`) for one
+Each snippet is the compiled kernel's plant (:func:`quasivel.engine._kernel_plant.derivatives_v`) for one
 variant, transcribed term for term and in its order:
 
 * the kinematics ``eta_dot = J(eta) nu`` with the restoring forces ``rhs += g(eta)`` (:func:`kinematics_c`):
@@ -83,12 +83,8 @@ def attitude_c(quaternion: bool) -> str:
     return _ATTITUDE_Q if quaternion else _ATTITUDE_EULER
 
 
-#: The body-fixed current nu_c and its rate (Fossen 2011, Sec. 10.3; the kernel's body_current).
-_BODY_CURRENT = {
-    "6": """\
-    {
-        /* nu_c = [R^T v_c; 0], nu_c_dot = [-S(omega) R^T v_c + R^T v_c_dot; 0], R = Rzyx (eq. 2.18) */
-        double R[9];
+#: Rzyx of the Euler angles at ``x[3..5]`` (Fossen 2011, eq. 2.18), the kernel's rotation_euler.
+_R_EULER = """\
         const double sphi = sin(x[3]), cphi = cos(x[3]);
         const double sth = sin(x[4]), cth = cos(x[4]);
         const double spsi = sin(x[5]), cpsi = cos(x[5]);
@@ -101,22 +97,33 @@ _BODY_CURRENT = {
         R[6] = -sth;
         R[7] = cth * sphi;
         R[8] = cth * cphi;
-        for (i = 0; i < 3; ++i) {
+"""
+
+#: R^T v_c and its rate, from ``R`` (6 DOF); the frame of R is the template's one difference.
+_BODY_CURRENT_6 = """\
+    {{
+        /* nu_c = [R^T v_c; 0], nu_c_dot = [-S(omega) R^T v_c + R^T v_c_dot; 0], R = {name} */
+        double R[9];
+{R}        for (i = 0; i < 3; ++i) {{
             double c1 = 0.0, c2 = 0.0;
-            for (j = 0; j < 3; ++j) {
+            for (j = 0; j < 3; ++j) {{
                 c1 += R[3 * j + i] * vc[j];
                 c2 += R[3 * j + i] * vc[3 + j];
-            }
+            }}
             nuc[i] = c1;
             nucd[i] = c2;
             nuc[3 + i] = 0.0;
             nucd[3 + i] = 0.0;
-        }
+        }}
         nucd[0] += -(v[4] * nuc[2] - v[5] * nuc[1]);
         nucd[1] += -(v[5] * nuc[0] - v[3] * nuc[2]);
         nucd[2] += -(v[3] * nuc[1] - v[4] * nuc[0]);
-    }
-""",
+    }}
+"""
+
+#: The body-fixed current nu_c and its rate (Fossen 2011, Sec. 10.3; the kernel's body_current).
+_BODY_CURRENT = {
+    "6": _BODY_CURRENT_6.format(name="Rzyx (eq. 2.18)", R=_R_EULER),
     "horizontal": """\
     {
         /* nu_c = R(psi)^T [v_N, v_E], its rate with omega = r (eq. 2.40) */
@@ -240,21 +247,7 @@ _KINEMATICS["quaternion"] = """\
     }
 """
 
-_BODY_CURRENT["quaternion"] = _BODY_CURRENT["6"].replace("""\
-        const double sphi = sin(x[3]), cphi = cos(x[3]);
-        const double sth = sin(x[4]), cth = cos(x[4]);
-        const double spsi = sin(x[5]), cpsi = cos(x[5]);
-        R[0] = cpsi * cth;
-        R[1] = -spsi * cphi + cpsi * sth * sphi;
-        R[2] = spsi * sphi + cpsi * cphi * sth;
-        R[3] = spsi * cth;
-        R[4] = cpsi * cphi + sphi * sth * spsi;
-        R[5] = -cpsi * sphi + sth * spsi * cphi;
-        R[6] = -sth;
-        R[7] = cth * sphi;
-        R[8] = cth * cphi;
-""", _R_QUAT.format(q="(x + 3)")).replace("R = Rzyx (eq. 2.18)", "R = R(q) (eq. 2.72)")
-assert _BODY_CURRENT["quaternion"] != _BODY_CURRENT["6"]
+_BODY_CURRENT["quaternion"] = _BODY_CURRENT_6.format(name="R(q) (eq. 2.72)", R=_R_QUAT.format(q="(x + 3)"))
 
 _ATTITUDE_EULER = """\
 

@@ -4,7 +4,7 @@ A :class:`~quasivel.sim.references.VelocityReference` is a constant offset, sinu
 ``A sin(omega t + phi)`` on chosen axes and a piecewise-linear table held at its end values;
 the generated ``qv_reference(t, nu_d, nu_d_dot)`` evaluates the three parts with their exact
 derivative, in the order of the compiled simulator's ``reference_row``
-(:mod:`quasivel.sim._kernel`): the segment holding ``t`` is the last breakpoint ``<= t`` (its
+(:mod:`quasivel.engine._kernel`): the segment holding ``t`` is the last breakpoint ``<= t`` (its
 right-hand slope at a breakpoint), and outside the table the derivative is zero.
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .c_law import c_double
+from .c_literals import c_double
 
 __all__ = ["CReference", "c_reference"]
 
@@ -49,7 +49,7 @@ def c_reference(reference) -> CReference:
     """
     import numpy as np
 
-    from .. import __version__
+    from .._version import version
 
     n = int(reference.dof)
     off = ", ".join(c_double(v) for v in reference.offset)
@@ -70,8 +70,8 @@ def c_reference(reference) -> CReference:
     else:
         table, pwl = "", "    /* no piecewise-linear table */\n"
     tag = f"desired velocity {reference.name} ({n} components)"
-    header = _HEADER.format(tag=tag, version=__version__, n=n, describe=reference.describe().replace("*/", "* /"))
-    source = _SOURCE.format(tag=tag, version=__version__, off=off, table=table, terms=terms, pwl=pwl)
+    header = _HEADER.format(tag=tag, version=version(), n=n, describe=reference.describe().replace("*/", "* /"))
+    source = _SOURCE.format(tag=tag, version=version(), off=off, table=table, terms=terms, pwl=pwl)
     return CReference(header=header, source=source, n=n)
 
 

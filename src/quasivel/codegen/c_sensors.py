@@ -6,7 +6,7 @@
 (:func:`quasivel.model.sensors.delay_steps`). The generated C holds that same table, for the
 ticks of the scenario's ``[0, t_final]``, so that the closed-loop FMU measures with the noise
 sequence of ``quasivel run`` for the same seed; the kernel's measurement
-(:func:`quasivel.sim._kernel.measure`, Euler angles) is
+(:func:`quasivel.engine._kernel.measure`, Euler angles) is
 ``y_k = [eta, nu](t_k - delay) + row k``, the state before t = 0 being the initial state. The
 contract::
 
@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ConfigError
-from .c_law import c_array
+from .c_literals import c_array
 
 __all__ = ["CSensors", "c_sensors", "MAX_TABLE", "MAX_DELAY_STEPS"]
 
@@ -73,7 +73,7 @@ def c_sensors(sensors, n: int, dt: float, hold: int, t_final: float) -> CSensors
         A table of more than :data:`MAX_TABLE` numbers (a long run at a high control rate), or a
         delay of more than :data:`MAX_DELAY_STEPS` steps.
     """
-    from .. import __version__
+    from .._version import version
     from ..model.sensors import delay_steps, noise_table
 
     n_steps = round(t_final / dt)
@@ -87,7 +87,7 @@ def c_sensors(sensors, n: int, dt: float, hold: int, t_final: float) -> CSensors
                           "steps: shorten the delay or lengthen dt", key="sensors.delay")
     table = noise_table(sensors, ticks, n)
     tag = f"sensors: {ticks} control ticks to t = {(ticks - 1) * hold * dt:g} s, seed {sensors.seed}, delay {delay} steps"
-    origin = f"quasivel {__version__}"
+    origin = f"quasivel {version()}"
     data = c_array("qvs_table", table.ravel(), "per control tick: offsets [eta (n), nu (n)] = bias + noise N_k",
                    per_line=2 * n)
     return CSensors(header=_HEADER.format(tag=tag, origin=origin, n=n, ticks=ticks, delay=delay),

@@ -113,7 +113,7 @@ class Rule:
         v : str
             A C expression of type double (evaluated up to three times).
         """
-        from .c_law import c_double
+        from .c_literals import c_double
 
         op = ">" if self.strict else ">="
         return f"!(isfinite({v}) && {v} {op} {c_double(self.lower)} && {v} <= {c_double(self.upper)})"
@@ -129,7 +129,7 @@ def _gain(name: str, allow_zero: bool = False, why: str | None = None) -> Rule:
                 f"larger than any physical gain (at most {MAX_GAIN:g}): the force it asks for overflows")
 
 
-#: Per law kind (the names of :mod:`quasivel.sim.layout`'s constants) the rule of each gain, as the
+#: Per law kind (the names of :mod:`quasivel.engine.layout`'s constants) the rule of each gain, as the
 #: controller checks it (:class:`quasivel.control.LawController` for LAW28, the baselines' ``GAINS``
 #: and the PID's derivative gain, which may be 0).
 GAIN_RULES = {

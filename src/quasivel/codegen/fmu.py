@@ -271,7 +271,7 @@ def _dependencies(part: str, n: int, variables: list[FmuVariable], plane: str | 
 
 
 def _xml(part: str, scenario, ident: str, guid: str, n: int, variables, step: float, sources) -> str:
-    from .. import __version__
+    from .._version import version
 
     outputs, initial = _dependencies(part, n, variables, getattr(scenario.plant, "plane", None))
     t_final = _t_final(scenario)
@@ -282,7 +282,7 @@ def _xml(part: str, scenario, ident: str, guid: str, n: int, variables, step: fl
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(ident)} guid={quoteattr(guid)}',
              f'  description={quoteattr(desc)}',
-             f'  generationTool={quoteattr("quasivel " + __version__)} variableNamingConvention="flat"'
+             f'  generationTool={quoteattr("quasivel " + version())} variableNamingConvention="flat"'
              ' numberOfEventIndicators="0">',
              f'  <CoSimulation modelIdentifier={quoteattr(ident)} needsExecutionTool="false"'
              f' canHandleVariableCommunicationStepSize="{variable_step}" canInterpolateInputs="false"'

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..sim import layout
+from ..engine import layout
 from ..errors import GainError
 from ..model.vehicle import Vehicle
 
@@ -278,7 +278,7 @@ class LawController(EqualByValue):
         return 0.5 * float(s @ self.model.M @ s) + 0.5 * float(z @ (self.k_I * z))
 
     def kernel_arrays(self) -> np.ndarray:
-        """The law's constants as the flat array of :mod:`quasivel.sim._kernel` (``law_size(n)`` entries)."""
+        """The law's constants as the flat array of :mod:`quasivel.engine._kernel` (``law_size(n)`` entries)."""
         return pack_law(self.model, self.K_D, self.k_I, self.Lambda, self.tau_max, layout.LAW28,
                         g3=self.k_I, beta=self.beta, boundary_layer=self.boundary_layer,
                         Upsilon_inv=self.Upsilon_inv)
@@ -300,9 +300,9 @@ def pack_law(model, K_D, k_I, Lambda, tau_max, kind, g1=None, g2=None, g3=None, 
     tau_max : array_like, shape (n,) or None
         Actuator limits (N, N m); None for none.
     kind : int
-        The law's kind, a constant of :mod:`quasivel.sim._kernel` (``LAW28``, ``PID``, ...).
+        The law's kind, a constant of :mod:`quasivel.engine._kernel` (``LAW28``, ``PID``, ...).
     g1, g2, g3 : array_like, shape (n,), optional
-        The kind's extra gains (see :func:`quasivel.sim._kernel.law_n`); default zeros.
+        The kind's extra gains (see :func:`quasivel.engine._kernel.law_n`); default zeros.
     model_terms : bool
         Pack the model's M, D and g (False for a model-free law: zeros).
     beta, boundary_layer : array_like, shape (n,), optional

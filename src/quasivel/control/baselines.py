@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sim import layout
+from ..engine import layout
 from ..errors import GainError
 from .base import ControlSignal, EqualByValue, pack_law, positive_gain
 from .gvc import GVCController

@@ -8,12 +8,12 @@ import numbers
 import numba as nb
 import numpy as np
 
-from ..sim import engine, layout
+from ..engine import entries, layout
 from ..errors import ArgumentError
 
 __all__ = ["RealTimeLaw"]
 
-#: The arguments of :func:`quasivel.sim._kernel.law_rt` its result codes refer to, in order.
+#: The arguments of :func:`quasivel.engine._kernel.law_rt` its result codes refer to, in order.
 _ARGS = ("x", "nu_d", "nu_d_dot", "out")
 
 _IN = nb.types.Array(nb.float64, 1, "C", readonly=True)  # accepts writable arrays too
@@ -24,14 +24,14 @@ _LAW_RT_SIGNATURE = nb.int64(_IN, _IN, _IN, _IN, _IN, _IN2, nb.int64, nb.float64
 
 
 def _law_rt():
-    """:func:`quasivel.sim._kernel.law_rt` compiled (or loaded from the cache) for its one signature.
+    """:func:`quasivel.engine._kernel.law_rt` compiled (or loaded from the cache) for its one signature.
 
     Then locked, as ``numba.njit(signature)`` locks a dispatcher: a call with any other
     argument types raises ``TypeError`` instead of compiling a new version in the control
     loop. Done on first use rather than at import, which would load the kernel for every
     command.
     """
-    f = engine.law_rt
+    f = entries.law_rt
     if _LAW_RT_SIGNATURE.args not in f.overloads:
         f.compile(_LAW_RT_SIGNATURE)
     f.disable_compile()
@@ -87,7 +87,7 @@ class RealTimeLaw:
         self.controller = controller
         self._law = _law_rt()
         self._c = np.ascontiguousarray(controller.kernel_arrays(), dtype=np.float64)
-        # [T (2n), w (3n), a (n), tau_cmd (n), tau (n), cs (2n + 1), L]: see quasivel.sim._kernel.law_rt
+        # [T (2n), w (3n), a (n), tau_cmd (n), tau (n), cs (2n + 1), L]: see quasivel.engine._kernel.law_rt
         self._buf = np.zeros(11 * n + 2)
         model = controller.model
         kind = int(self._c[layout.law_fields(n)["kind"]][0])

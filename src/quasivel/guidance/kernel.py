@@ -1,6 +1,6 @@
 """The compiled form of the guidance layer: the outer loop and the reference model (numba).
 
-* :func:`outer_loop_row`, inlined into the closed loop (``quasivel.sim._kernel.advance``) at each
+* :func:`outer_loop_row`, inlined into the closed loop (``quasivel.engine._kernel.advance``) at each
   control tick: the desired velocity (G1) and its exact derivative (G2) of
   :mod:`quasivel.guidance.outer_loop` from the controller's measurement and the pose table's row;
 * :func:`reference_model_table`: the limited third-order model of

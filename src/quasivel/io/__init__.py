@@ -3,6 +3,7 @@
 :mod:`quasivel.io.mat` writes ``trajectory.mat`` (MATLAB 5), :mod:`quasivel.io.parquet`
 ``trajectory.parquet``; :mod:`quasivel.io.formats` parses ``quasivel run --format`` and writes
 the chosen ones. The CSV and JSON forms stay with :class:`quasivel.Result` (``to_csv``,
-``to_json``); ``Result.to_mat`` and ``Result.to_parquet`` delegate here. Heavy libraries are
-imported inside the writers.
+``to_json``); the MAT and Parquet writers take a result (``write_mat(result, path)``,
+``write_parquet(result, path)``), so that :mod:`quasivel.sim` does not import this subpackage.
+Heavy libraries are imported inside the writers.
 """

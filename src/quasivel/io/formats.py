@@ -58,5 +58,9 @@ def write_trajectory(result, out_dir, formats=("csv",)) -> list[Path]:
     list of Path
         The files written.
     """
-    writers = {"csv": result.to_csv, "mat": result.to_mat, "parquet": result.to_parquet}
+    from .mat import write_mat
+    from .parquet import write_parquet
+
+    writers = {"csv": result.to_csv, "mat": lambda path: write_mat(result, path),
+               "parquet": lambda path: write_parquet(result, path)}
     return [writers[f](Path(out_dir) / f"trajectory.{f}") for f in formats]

@@ -140,9 +140,9 @@ def markdown_table(lines) -> str:
 def _page(title: str, body: str) -> str:
     from plotly.offline import get_plotlyjs
 
-    from .. import __version__
+    from .._version import version
 
-    return _PAGE.substitute(title=_esc(title), body=body, plotlyjs=get_plotlyjs(), version=_esc(__version__),
+    return _PAGE.substitute(title=_esc(title), body=body, plotlyjs=get_plotlyjs(), version=_esc(version()),
                             max_points=MAX_POINTS)
 
 

@@ -72,7 +72,7 @@ def mat_metadata(result) -> dict:
     result : Result
         The run.
     """
-    from .. import __version__
+    from .._version import version
 
     n = result.dof
     meta = {_field(k): _mat_value(v) for k, v in result.metadata.items()}
@@ -90,7 +90,7 @@ def mat_metadata(result) -> dict:
             "z": _cell(u.removesuffix("/s") for u in _NU_UNITS[n]), "lyapunov": "J",
             "quasi_velocity_energy": "J",
         },
-        quasivel_version=__version__,
+        quasivel_version=version(),
     )
     if result.thrust is not None:
         k = result.n_thrusters

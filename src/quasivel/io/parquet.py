@@ -39,7 +39,7 @@ def write_parquet(result, path) -> Path:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from .. import __version__
+    from .._version import version
 
     path = Path(path)
     cols = result.columns()
@@ -47,7 +47,7 @@ def write_parquet(result, path) -> Path:
         fc = np.asarray(result.thrust_cmd, dtype=float)
         cols.update({f"f{i + 1}_cmd": fc[:, i] for i in range(fc.shape[1])})
     table = pa.table({k: np.ascontiguousarray(v, dtype=float) for k, v in cols.items()})
-    meta = json.dumps({**result.metadata, "quasivel_version": __version__})
+    meta = json.dumps({**result.metadata, "quasivel_version": version()})
     table = table.replace_schema_metadata({METADATA_KEY: meta.encode()})
     pq.write_table(table, path, compression="zstd")
     return path

@@ -37,7 +37,7 @@ from .checks import bounded, check_symmetric, fmt, scalar, square, vector
 from .kinematics import J, Smtrx
 from .thrusters import Thruster, thruster_matrix as _thruster_matrix, thrusters_from_tables
 
-__all__ = ["Vehicle", "load_vehicle", "vehicle_from_dict", "builtin_vehicles", "rigid_body_inertia",
+__all__ = ["Vehicle", "rigid_body_inertia",
            "coriolis_matrix", "GRAVITY", "DOF_LABELS", "PLANES", "ETA_LABELS"]
 
 #: Acceleration of gravity (m/s^2), as in Fossen (2011).
@@ -601,19 +601,3 @@ def coriolis_matrix(M: np.ndarray, nu: np.ndarray, plane: str | None = None) -> 
     if plane == "vertical":
         return np.array([[0.0, 0.0, a[1]], [0.0, 0.0, -a[0]], [-a[1], a[0], 0.0]])
     return np.array([[0.0, 0.0, -a[1]], [0.0, 0.0, a[0]], [a[1], -a[0], 0.0]])
-
-
-# --------------------------------------------------------------------- files
-# The file schema and loading live in vehicle_file.py (re-exported here, so that
-# ``from quasivel.model.vehicle import load_vehicle`` keeps working).
-_FROM_FILE = ("_VehicleFile", "builtin_vehicles", "load_vehicle", "vehicle_from_dict")
-
-
-def __getattr__(name):
-    """The file readers, re-exported lazily (PEP 562): ``quasivel.model.vehicle_file`` imports this module,
-    so importing it at the top of either would make whichever is imported first see the other half-built."""
-    if name in _FROM_FILE:
-        from . import vehicle_file
-
-        return getattr(vehicle_file, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -2,7 +2,7 @@
 
 :class:`LawLoop` is what the ROS 2 controller node (:mod:`quasivel.ros2.controller`) and
 ``quasivel replay`` (:mod:`quasivel.ros2.replay`) compute at each control tick k, and what the
-compiled closed loop computes with the discrete integrator (``quasivel.sim._kernel.advance``):
+compiled closed loop computes with the discrete integrator (``quasivel.engine._kernel.advance``):
 
 1. the desired velocity ``nu_d(t_k)``, ``nu_d_dot(t_k)`` (the scenario's reference, or given); with a
    pose reference, the outer loop's at the measurement (:class:`quasivel.guidance.online.GuidanceLoop`:

@@ -17,7 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
-from . import _kernel, _kernel_soa, _structures
+from ..engine import entries, structures
 from .. import features
 from ..control.base import LawController
 from ..guidance.outer_loop import pose_error
@@ -29,7 +29,7 @@ from ..model.vehicle import Vehicle
 __all__ = ["BatchResult", "simulate_batch", "pack_batch", "run_packed", "PackedBatch", "STATUS"]
 
 #: Status names of the kernel codes: a non-finite state and one beyond its divergence bound are both "diverged".
-STATUS = {_kernel.OK: "ok", _kernel.NONFINITE: "diverged", _kernel.BOUND: "diverged", _kernel.SINGULAR: "singular"}
+STATUS = {entries.OK: "ok", entries.NONFINITE: "diverged", entries.BOUND: "diverged", entries.SINGULAR: "singular"}
 
 #: Serialises the parallel kernel: numba's workqueue threading layer (the one used where
 #: neither TBB nor OpenMP is available) aborts the process when two threads launch
@@ -96,10 +96,10 @@ class BatchResult:
 
 def _unpack_metrics(MT: np.ndarray, n: int) -> dict:
     out = {}
-    for j, name in enumerate(_kernel.AXIS_METRICS):
+    for j, name in enumerate(entries.AXIS_METRICS):
         out[name] = MT[:, j * n : (j + 1) * n]
-    base = len(_kernel.AXIS_METRICS) * n
-    for j, name in enumerate(_kernel.SCALAR_METRICS[:2]):
+    base = len(entries.AXIS_METRICS) * n
+    for j, name in enumerate(entries.SCALAR_METRICS[:2]):
         out[name] = MT[:, base + j]
     return out
 
@@ -129,7 +129,7 @@ def _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags, active=()) -> bool:
         raise ConfigError(f"must be one of {', '.join(ENGINES)}, got {engine!r}", key=source)
     if engine == "scalar":
         return False
-    supported = "pose_reference" not in active and _kernel_soa.soa_supported(v, C, P, LX, ENV, ACT, SENS, flags)
+    supported = "pose_reference" not in active and entries.soa_supported(v, C, P, LX, ENV, ACT, SENS, flags)
     if engine == "soa" and not supported:
         missing = [f for f in active if features.cell("batch_vectorized", f) == "no"]
         if missing:
@@ -142,7 +142,7 @@ def _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags, active=()) -> bool:
 
 
 #: A batch packed for the kernels (:func:`pack_batch`): the arguments of
-#: :data:`quasivel.sim._kernel.BATCH` (but ``chunk``) in their order, then the variant, the plane
+#: :data:`quasivel.sim.entries.BATCH` (but ``chunk``) in their order, then the variant, the plane
 #: and the result's metadata.
 PackedBatch = namedtuple("PackedBatch", "X t0 dt n_steps hold P C LX ENV ACT SENS flags ref MT status steps LIM INFO "
                                         "v plane meta")
@@ -227,17 +227,17 @@ def pack_batch(
     plane = getattr(plants[0], "plane", None)
     if any(getattr(p, "plane", None) != plane for p in plants):
         raise ConfigError("the plants of a batch must move in one plane", key="plants")
-    v = _kernel.variant(n, plane, attitude)
-    x0 = _initial_state(n, opts.get("eta0"), opts.get("nu0"), None, check_pitch=v != _kernel.Q6)
+    v = entries.variant(n, plane, attitude)
+    x0 = _initial_state(n, opts.get("eta0"), opts.get("nu0"), None, check_pitch=v != entries.Q6)
     eta_start = x0[:n].copy()
     LIM = DivergenceBounds.for_batch(plants, controllers, reference, x0, opts["t_final"])
-    if v == _kernel.Q6:
-        x0 = _structures.quaternion_state(x0)
-        LIM = np.stack([_structures.quaternion_bounds(row) for row in LIM])
+    if v == entries.Q6:
+        x0 = structures.quaternion_state(x0)
+        LIM = np.stack([structures.quaternion_bounds(row) for row in LIM])
     X = np.tile(x0, (B, 1))
-    P = _stack(_kernel.Plant, [plant_arrays(p) for p in plants], "plants (their damping terms)")
+    P = _stack(entries.Plant, [plant_arrays(p) for p in plants], "plants (their damping terms)")
     C = np.stack([c.kernel_arrays() for c in controllers])
-    LX = _stack(_kernel.LawX, [_structures.law_extras(c, packed) for c, packed in zip(controllers, C)],
+    LX = _stack(entries.LawX, [structures.law_extras(c, packed) for c, packed in zip(controllers, C)],
                 "controllers (their models)")
     envs = environments if environments is not None else [opts.get("environment")] * B
     sens = sensors if sensors is not None else [opts.get("sensors")] * B
@@ -246,17 +246,17 @@ def pack_batch(
             raise ConfigError(f"{len(seq)} {key} for {B} runs", key=key)
         if len({s is None for s in seq}) > 1:
             raise ConfigError("either every run has one or none has", key=key)
-    ENV = _stack(_kernel.Env, [_structures.env_structure(e, opts["t_final"]) for e in envs], "environments")
-    acts = [_structures.act_structure(p, opts.get("actuators"), dt_) for p in plants]
-    ACT = _kernel.Act(*(np.stack([getattr(a, f) for a in acts]) for f in _kernel.Act._fields[:-1]),
+    ENV = _stack(entries.Env, [structures.env_structure(e, opts["t_final"]) for e in envs], "environments")
+    acts = [structures.act_structure(p, opts.get("actuators"), dt_) for p in plants]
+    ACT = entries.Act(*(np.stack([getattr(a, f) for a in acts]) for f in entries.Act._fields[:-1]),
                       acts[0].method)
-    ss = [_structures.sens_structure(s, n_steps // hold + 1, n, dt_) for s in sens]
-    SENS = _kernel.Sens(np.stack([s.noise for s in ss]), np.array([s.delay for s in ss], dtype=np.int64))
-    flags = _structures.loop_flags(opts.get("integrator", "continuous"), opts.get("current_feedforward", False),
+    ss = [structures.sens_structure(s, n_steps // hold + 1, n, dt_) for s in sens]
+    SENS = entries.Sens(np.stack([s.noise for s in ss]), np.array([s.delay for s in ss], dtype=np.int64))
+    flags = structures.loop_flags(opts.get("integrator", "continuous"), opts.get("current_feedforward", False),
                                    sens[0], envs[0])
     return PackedBatch(X, 0.0, dt_, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags,
-                       _reference_arrays(reference, eta_start, ss, dt_, n_steps, hold, v == _kernel.Q6),
-                       np.zeros((B, _kernel.metrics_size(n))), np.zeros(B, dtype=np.int64),
+                       _reference_arrays(reference, eta_start, ss, dt_, n_steps, hold, v == entries.Q6),
+                       np.zeros((B, entries.metrics_size(n))), np.zeros(B, dtype=np.int64),
                        np.zeros(B, dtype=np.int64), LIM, np.zeros((B, 2)), v, plane,
                        {"n_runs": B, "dt": opts["dt"], "t_final": opts["t_final"], "control_period": hold * opts["dt"],
                         "scenario": getattr(scenario, "name", None), "features": list(active)})
@@ -268,7 +268,7 @@ def _reference_arrays(reference, eta_start, ss, dt, n_steps, hold, quaternion):
     if not isinstance(reference, PoseReference):
         return reference.kernel_arrays()
     n = reference.dof
-    firsts = [_structures.first_measurement(eta_start, s.noise[0, :n] if s.noise.shape[0] else None, quaternion)
+    firsts = [structures.first_measurement(eta_start, s.noise[0, :n] if s.noise.shape[0] else None, quaternion)
               for s in ss]
     if any(not np.array_equal(firsts[0], f) for f in firsts[1:]):
         raise ConfigError("a batch of a pose reference needs one first measurement for every run (the same "
@@ -293,10 +293,10 @@ def run_packed(pb: PackedBatch, engine: str | None = None, chunk: int = 16) -> b
     vectorized = _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags, active)
     with _KERNEL_LOCK:
         if vectorized:
-            _kernel_soa.run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status,
+            entries.run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status,
                                       steps, LIM, INFO, v)
         else:
-            entry = _kernel.BATCH if _structures.features_on(ENV, ACT, SENS, flags) else _kernel.BATCH_PLAIN
+            entry = entries.BATCH if structures.features_on(ENV, ACT, SENS, flags) else entries.BATCH_PLAIN
             entry[v](X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps,
                      max(1, int(chunk)), LIM, INFO)
     return vectorized
@@ -350,7 +350,7 @@ def simulate_batch(
     sensors : sequence of Sensors or None, optional
         One set of sensors per run (default: the scenario's for every run); likewise all or none.
     engine : {"auto", "soa", "scalar"}, optional
-        ``"soa"``: the vectorized kernel (:mod:`quasivel.sim._kernel_soa`, W runs per SIMD block),
+        ``"soa"``: the vectorized kernel (:mod:`quasivel.engine._kernel_soa`, W runs per SIMD block),
         which covers the law (28) in 3 DOF and in 6 DOF with Euler angles (in 6 DOF also with a
         current, thrusters and sensors), but not damping terms or the current feed-forward (a
         ConfigError elsewhere);
@@ -373,18 +373,18 @@ def simulate_batch(
                     control_period=control_period, nu0=nu0, eta0=eta0, environments=environments, sensors=sensors)
     vectorized = run_packed(pb, engine, chunk)
     X, MT, status, steps, INFO, v, plane, meta = pb.X, pb.MT, pb.status, pb.steps, pb.INFO, pb.v, pb.plane, pb.meta
-    n = 3 if v in (_kernel.H3, _kernel.V3) else 6
+    n = 3 if v in (entries.H3, entries.V3) else 6
     quat_names = {}
-    if v == _kernel.Q6:  # final states and quantities in the Euler layout; a quaternion entry keeps its own name
-        X = np.column_stack([X[:, :3], _structures.euler_from_quat(X[:, 3:7]), X[:, 7:]])
+    if v == entries.Q6:  # final states and quantities in the Euler layout; a quaternion entry keeps its own name
+        X = np.column_stack([X[:, :3], structures.euler_from_quat(X[:, 3:7]), X[:, 7:]])
         for b, q in enumerate(INFO[:, 0]):
-            index, name = _structures.quaternion_quantity(int(q))
+            index, name = structures.quaternion_quantity(int(q))
             if index is None:
                 quat_names[b] = name
                 INFO[b, 0] = 0
             else:
                 INFO[b, 0] = index
-    stopped = status != _kernel.OK
+    stopped = status != entries.OK
     MT[stopped] = np.nan
     metrics = _unpack_metrics(MT, n)
     if pb.ref.pose.shape[0]:  # a pose reference: the pose error at the end, against the last tick's eta_d

@@ -2,7 +2,7 @@
 
 Before any work, a run longer than :data:`MAX_STEPS` steps or whose log would take
 more than :func:`log_byte_limit` bytes is refused; while it runs, the compiled kernel
-(:mod:`quasivel.sim._kernel`) stops it where the pitch reaches the singularity of J(eta)
+(:mod:`quasivel.engine._kernel`) stops it where the pitch reaches the singularity of J(eta)
 (``|cos theta| <`` :data:`~quasivel.model.kinematics.PITCH_SINGULARITY_MARGIN`) or a speed,
 integral or commanded force leaves its :class:`DivergenceBounds`, and
 :func:`quantity_name` names what stopped it. The limits are documented in
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernel
+from ..engine import entries
 from ..control.base import LawController
 from ..errors import ConfigError
 from ..model.kinematics import PITCH_SINGULARITY_MARGIN
@@ -93,7 +93,7 @@ def log_bytes(n_steps: int, log_every: int, dof: int) -> int:
     dof : int
         Degrees of freedom n; a sample holds t and ``[eta, nu, z, nu_d, tau_cmd, tau, L]`` (6n + 2 doubles).
     """
-    return _kernel.n_log_samples(n_steps, log_every) * 8 * (6 * dof + 2)
+    return entries.n_log_samples(n_steps, log_every) * 8 * (6 * dof + 2)
 
 
 def _check_log_size(t_final: float, dt: float, n_steps: int, log_every: int, n: int, limit: int):
@@ -187,7 +187,7 @@ class DivergenceBounds:
         return cls(nu=f * S, z=np.abs(x0[2 * n :]) + f * S * max(float(t_final), 1.0), tau_cmd=f * np.maximum(F, tau_max))
 
     def kernel_arrays(self) -> np.ndarray:
-        """The stopping rule ``lim`` of :mod:`quasivel.sim._kernel` (bounds, then the pitch margin)."""
+        """The stopping rule ``lim`` of :mod:`quasivel.engine._kernel` (bounds, then the pitch margin)."""
         n = self.nu.size
         return np.concatenate([np.full(n, sys.float_info.max), self.nu, self.z, self.tau_cmd,
                                [PITCH_SINGULARITY_MARGIN]])
@@ -238,7 +238,7 @@ def quantity_name(n: int, q: int, plane: str | None = None) -> str:
         Degrees of freedom.
     q : int
         Index into ``[eta, nu, z]`` (0 to 3n - 1), or ``3n + i`` for ``tau_cmd[i]``: the
-        numbering of the kernel's ``info`` (:mod:`quasivel.sim._kernel`).
+        numbering of the kernel's ``info`` (:mod:`quasivel.engine._kernel`).
     plane : str, optional
         ``"vertical"`` for a 3-DOF vertical-plane vehicle (``nu[1] (w)``, not ``(v)``).
     """
@@ -284,12 +284,12 @@ def _stop_message(status: int, n: int, info, time: float, bounds: DivergenceBoun
     name, unit = quantity_name(n, q, plane), _unit(n, q)
     at = f"at t = {time:.6g} s: "
     logged = f"last logged sample t = {last:.6g} s" if last is not None else ""
-    if status == _kernel.SINGULAR:
+    if status == entries.SINGULAR:
         margin = 90.0 - math.degrees(math.acos(PITCH_SINGULARITY_MARGIN))
         return (f"simulation stopped {at}pitch theta reached the singularity of the zyx Euler angles in J(eta) (2) "
                 f"(|cos theta| < {PITCH_SINGULARITY_MARGIN:g}, within {margin:.2g} deg of +-90 deg; "
                 f"theta = {math.degrees(value):.6g} deg at t)")
-    if status == _kernel.NONFINITE:
+    if status == entries.NONFINITE:
         return f"simulation diverged {at}{name} is not finite" + (f" ({logged})" if logged else "")
     bound = f" {bounds.bound(q):.3g} {unit}" if bounds is not None else ""
     factor = f"{DIVERGENCE_FACTOR:.0e}".replace("e+0", "e")

@@ -6,7 +6,7 @@ All integrals use the trapezoidal rule on the logged samples; errors are
 Clock. ``t`` is the simulation clock as logged (``Result.t``), which need not
 start at 0: the ITAE weight ``t`` and the windows "after 5 s" and "the last
 10 s" are read on that clock, exactly as the compiled kernel computes the same
-metrics for :func:`quasivel.simulate_batch` (``quasivel.sim._kernel.accumulate``).
+metrics for :func:`quasivel.simulate_batch` (``quasivel.sim.entries.accumulate``).
 Durations are counted from the first sample ``t[0]``: the settling time is
 ``t_s - t[0]``.
 
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernel_metrics
+from ..engine import entries
 
 __all__ = ["worst_rms_text", "iae", "ise", "itae", "rms_after", "max_abs_after", "saturation_fraction", "summary", "settling_time",
            "settling_time_of", "overshoot", "overshoot_of", "control_energy", "comparison_row", "AFTER_TIMES",
@@ -36,7 +36,7 @@ AFTER_TIMES = (5.0, 10.0, 20.0, 30.0)
 
 
 #: Length (s) of the closing window of ``rms_last_10s`` and ``max_abs_s_xi_last_10s`` (the kernel's).
-LAST_WINDOW = _kernel_metrics.LAST
+LAST_WINDOW = entries.LAST
 
 
 def _trapz(y, t):

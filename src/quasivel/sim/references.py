@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _kernel
+from ..engine import entries
 from .._config import _short
 from ..errors import ConfigError
 
@@ -119,7 +119,7 @@ class VelocityReference:
             v.setflags(write=False)
             object.__setattr__(self, k, v)
         # writable copies for the kernel: its compiled signature must not depend on array flags
-        object.__setattr__(self, "_arrays", _kernel.RefArrays(np.array(off), np.array(terms), np.array(times),
+        object.__setattr__(self, "_arrays", entries.RefArrays(np.array(off), np.array(terms), np.array(times),
                                                                np.array(values), np.zeros((0, 3 * n)), np.zeros(n)))
 
     @property
@@ -127,7 +127,7 @@ class VelocityReference:
         """Number of components of nu_d (3 or 6)."""
         return self.offset.size
 
-    def kernel_arrays(self) -> _kernel.RefArrays:
+    def kernel_arrays(self) -> entries.RefArrays:
         """The profile packed for the compiled kernel (built once; do not modify)."""
         return self._arrays
 
@@ -140,7 +140,7 @@ class VelocityReference:
             Time(s) (s).
         """
         ts = np.atleast_1d(np.asarray(t, dtype=float))
-        nu_d, nu_d_dot = _kernel.reference_table(ts, self.kernel_arrays(), self.dof)
+        nu_d, nu_d_dot = entries.reference_table(ts, self.kernel_arrays(), self.dof)
         if np.ndim(t) == 0:
             return nu_d[0], nu_d_dot[0]
         return nu_d, nu_d_dot

@@ -302,32 +302,6 @@ class Result:
         path.write_text(json.dumps(doc))
         return path
 
-    def to_mat(self, path) -> Path:
-        """Write a MATLAB 5 MAT-file: ``t``, ``eta``, ..., ``lyapunov`` and a ``metadata`` struct.
-
-        See :mod:`quasivel.io.mat` (``scipy.io.loadmat`` and MATLAB's ``load`` read it).
-
-        Parameters
-        ----------
-        path : str or Path
-            The file (overwritten).
-        """
-        from ..io.mat import write_mat
-
-        return write_mat(self, path)
-
-    def to_parquet(self, path) -> Path:
-        """Write the columns of :meth:`to_csv` to an Apache Parquet file (:mod:`quasivel.io.parquet`).
-
-        Parameters
-        ----------
-        path : str or Path
-            The file (overwritten).
-        """
-        from ..io.parquet import write_parquet
-
-        return write_parquet(self, path)
-
     def truncated(self, k: int) -> "Result":
         """The first k samples (of every logged array, the optional ones included).
 

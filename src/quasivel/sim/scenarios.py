@@ -46,7 +46,8 @@ from ..errors import ConfigError, SimulationError
 from .simulate import _initial_state, _steps, simulate_closed_loop
 from .references import MAX_VELOCITY, VelocityReference, constant, paper39, piecewise_linear, sinusoids
 from ..guidance.config import POSE_TYPES, is_pose_reference, pose_reference_from_tables
-from ..model.vehicle import Vehicle, load_vehicle
+from ..model.vehicle import Vehicle
+from ..model.vehicle_file import load_vehicle
 from ..model.vehicle_file import DampingTermTable, ThrusterTable
 
 __all__ = ["Scenario", "load_scenario", "scenario_from_dict", "builtin_scenarios"]

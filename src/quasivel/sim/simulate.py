@@ -1,7 +1,7 @@
 """The closed loop: plant (1)-(2), a controller of the family (28), a desired velocity.
 
 :func:`simulate` integrates the closed-loop state ``x = [eta, nu, z]`` with the
-classical fixed-step RK4 scheme in a compiled kernel (:mod:`quasivel.sim._kernel`);
+classical fixed-step RK4 scheme in a compiled kernel (:mod:`quasivel.engine._kernel`);
 the control is computed at the start of each control period and held over it
 (zero-order hold). :func:`simulate_ivp` is the verification path: the same
 closed loop written with the NumPy model and the literal controller (13),
@@ -19,7 +19,7 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import _kernel, _structures, layout
+from ..engine import entries, layout, structures
 from ..control.base import LawController
 from ..errors import ConfigError, SimulationError
 from ..model.kinematics import PITCH_SINGULARITY_MARGIN, J
@@ -80,14 +80,14 @@ def _initial_state(n: int, eta0, nu0, z0, check_pitch: bool = True) -> np.ndarra
 
 
 def plant_arrays(plant: Vehicle) -> tuple:
-    """The plant's constants as the kernel's named structure :data:`quasivel.sim._kernel.Plant`.
+    """The plant's constants as the kernel's named structure :data:`quasivel.sim.entries.Plant`.
 
     Parameters
     ----------
     plant : Vehicle
         The simulated vehicle.
     """
-    return _kernel.plant_structure(plant)
+    return entries.plant_structure(plant)
 
 
 def kernel_for(n: int, plane: str | None = None, attitude: str = "euler", features: bool = True):
@@ -104,11 +104,11 @@ def kernel_for(n: int, plane: str | None = None, attitude: str = "euler", featur
     features : bool
         Whether any real-vehicle feature (current, thrusters, sensors, discrete integrator,
         current feed-forward) is on. Without them the entry with those features compiled out
-        (:data:`quasivel.sim._kernel.RUN_PLAIN`) runs: the same operations, bit-identical results,
+        (:data:`quasivel.sim.entries.RUN_PLAIN`) runs: the same operations, bit-identical results,
         about twice as fast (``benchmarks/run.py --only 9``).
     """
-    v = _kernel.variant(n, plane, attitude)
-    return _kernel.RUN[v] if features else _kernel.RUN_PLAIN[v]
+    v = entries.variant(n, plane, attitude)
+    return entries.RUN[v] if features else entries.RUN_PLAIN[v]
 
 
 
@@ -141,7 +141,7 @@ def reference_arrays(reference: PoseReference, eta0, dt: float, n_steps: int, ho
     if n_steps % log_every:
         eta_d = np.vstack([eta_d, table[-1:]])
     eta_d = eta_d[:, :n]
-    arrays = _kernel.RefArrays(np.zeros(n), np.zeros((0, 4)), np.zeros(0), np.zeros((0, n)),
+    arrays = entries.RefArrays(np.zeros(n), np.zeros((0, 4)), np.zeros(0), np.zeros((0, n)),
                                np.ascontiguousarray(pose), np.array(reference.K_p))
     return arrays, np.ascontiguousarray(eta_d)
 
@@ -243,38 +243,38 @@ def simulate_closed_loop(
     n = plant.dof
     n_steps, hold = _steps(t_final, dt, control_period, log_every)
     _check_log_size(t_final, dt, n_steps, log_every, n, log_byte_limit(max_log_bytes))
-    if attitude not in _structures.ATTITUDES:
-        raise ConfigError(f"must be one of {', '.join(_structures.ATTITUDES)}, got {attitude!r}", key="attitude")
+    if attitude not in structures.ATTITUDES:
+        raise ConfigError(f"must be one of {', '.join(structures.ATTITUDES)}, got {attitude!r}", key="attitude")
     if attitude == "quaternion" and n != 6:
         raise ConfigError("quaternion attitude needs a 6-DOF vehicle", key="attitude")
     plane = getattr(plant, "plane", None)
-    v = _kernel.variant(n, plane, attitude)
-    x = _initial_state(n, eta0, nu0, z0, check_pitch=v != _kernel.Q6)
+    v = entries.variant(n, plane, attitude)
+    x = _initial_state(n, eta0, nu0, z0, check_pitch=v != entries.Q6)
     eta_start = x[:n].copy()  # the initial pose with Euler angles, before a quaternion state replaces them
     bounds = DivergenceBounds.for_loop(plant, controller, reference, x, t_final)
     lim = bounds.kernel_arrays()
-    if v == _kernel.Q6:
-        x, lim = _structures.quaternion_state(x), _structures.quaternion_bounds(lim)
-    ne = _kernel.eta_length(v)
-    flags = _structures.loop_flags(integrator, current_feedforward, sensors, environment)
-    env = _structures.env_structure(environment, t_final)
-    act = _structures.act_structure(plant, actuators, dt)
-    sens = _structures.sens_structure(sensors, n_steps // hold + 1, n, dt)
+    if v == entries.Q6:
+        x, lim = structures.quaternion_state(x), structures.quaternion_bounds(lim)
+    ne = entries.eta_length(v)
+    flags = structures.loop_flags(integrator, current_feedforward, sensors, environment)
+    env = structures.env_structure(environment, t_final)
+    act = structures.act_structure(plant, actuators, dt)
+    sens = structures.sens_structure(sensors, n_steps // hold + 1, n, dt)
     kf = act.T.shape[1]
     info = np.zeros(2)
-    K = _kernel.n_log_samples(n_steps, log_every)
+    K = entries.n_log_samples(n_steps, log_every)
     log_t = np.empty(K)
-    log = np.empty((K, _kernel.log_width(n, ne, kf)))  # rows [x, nu_d, tau_cmd, tau, L, f, f_cmd]
+    log = np.empty((K, entries.log_width(n, ne, kf)))  # rows [x, nu_d, tau_cmd, tau, L, f, f_cmd]
     c_law = controller.kernel_arrays()
     if guided:  # the reference model starts at rest at the controller's first measurement, as on a vehicle
-        first = _structures.first_measurement(eta_start, sens.noise[0, :n] if sens.noise.shape[0] else None,
-                                              v == _kernel.Q6)
+        first = structures.first_measurement(eta_start, sens.noise[0, :n] if sens.noise.shape[0] else None,
+                                              v == entries.Q6)
         ref_arrays, eta_d = reference_arrays(reference, first, dt, n_steps, hold, log_every)
     else:
         ref_arrays, eta_d = reference.kernel_arrays(), None
-    status, steps, k = kernel_for(n, plane, attitude, _structures.features_on(env, act, sens, flags))(
+    status, steps, k = kernel_for(n, plane, attitude, structures.features_on(env, act, sens, flags))(
         x, 0.0, float(dt), n_steps, hold, log_every, plant_arrays(plant), c_law,
-        _structures.law_extras(controller, c_law), env, act, sens, flags, ref_arrays, log_t, log,
+        structures.law_extras(controller, c_law), env, act, sens, flags, ref_arrays, log_t, log,
         np.zeros(0), False, lim, info,
     )
     meta = {
@@ -297,9 +297,9 @@ def simulate_closed_loop(
     col = layout.log_fields(n, ne, kf)
     eta = log[:, col["eta"]]
     quaternion = None
-    if v == _kernel.Q6:
+    if v == entries.Q6:
         quaternion = eta[:, 3:7]
-        eta = np.column_stack([eta[:, :3], _structures.euler_from_quat(quaternion)])
+        eta = np.column_stack([eta[:, :3], structures.euler_from_quat(quaternion)])
     result = Result(
         t=log_t[:k], eta=eta, nu=log[:, col["nu"]], z=log[:, col["z"]], nu_d=log[:, col["nu_d"]],
         tau_cmd=log[:, col["tau_cmd"]], tau=log[:, col["tau"]], lyapunov=log[:, col["lyapunov"].start],
@@ -308,11 +308,11 @@ def simulate_closed_loop(
         thrust_cmd=log[:, col["thrust_cmd"]] if kf else None,
         eta_d=None if eta_d is None else eta_d[:k],
     )
-    if status == _kernel.OK:
+    if status == entries.OK:
         return result
     t_fail = steps * dt
-    if v == _kernel.Q6:  # name the component in the Euler layout the messages know, or the quaternion's
-        q_euler, q_name = _structures.quaternion_quantity(int(info[0]))
+    if v == entries.Q6:  # name the component in the Euler layout the messages know, or the quaternion's
+        q_euler, q_name = structures.quaternion_quantity(int(info[0]))
         if q_name is not None:
             raise SimulationError(f"simulation diverged at t = {t_fail:g} s: {q_name} = {info[1]:.3g}", time=t_fail,
                                   quantity=q_name, partial=result)
@@ -466,7 +466,7 @@ def simulate_ivp(
     )
     if stop is None:
         return result
-    raise SimulationError(_stop_message(_kernel.SINGULAR, n, (4, stop[2]), stop[0]), time=stop[0],
+    raise SimulationError(_stop_message(entries.SINGULAR, n, (4, stop[2]), stop[0]), time=stop[0],
                           quantity=quantity_name(n, 4), partial=result)
 
 

@@ -5,7 +5,7 @@ simulator that another program closes the loop around (the ROS 2 simulator node,
 :mod:`quasivel.ros2`) needs the plant alone: the measurement of tick k, then the command of
 tick k held over ``[t_k, t_k + h)``, then tick k + 1. :class:`PlantStepper` is that plant, with
 every feature of the real vehicle and the same sequence of operations as the kernel
-(``quasivel.sim._kernel.advance``) and its NumPy oracle (:mod:`quasivel.sim.numpy_loop`),
+(``quasivel.engine._kernel.advance``) and its NumPy oracle (:mod:`quasivel.sim.numpy_loop`),
 whose blocks it uses:
 
 * per RK4 step ``dt``: the delay line records ``[eta, nu]``; with thrusters, the thrust moves

@@ -448,7 +448,7 @@ def run_sweep(
     laws = tuple(sweep_controller(n, scenario) for n in names)
     for law in laws:
         features.check("sweep", scenario, law)
-    from .. import __version__
+    from .._version import version
 
     path = Path(out_path)
     with ExitStack() as stack:
@@ -479,7 +479,7 @@ def run_sweep(
             "dof": str(scenario.plant.dof),
             "labels": ",".join(scenario.plant.labels),
             "axis_metrics": ",".join(AXIS_METRICS),
-            "quasivel_version": __version__,
+            "quasivel_version": version(),
             "code": code,
             "cpu": cpu,
             "rng": "numpy.random.default_rng([seed, sample]); one spawned stream per uncertain parameter",

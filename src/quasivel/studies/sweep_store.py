@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..sim import layout
+from ..engine import layout
 from ..errors import ConfigError
 
 try:  # POSIX; elsewhere the file is not locked (docs/sweeps.md)

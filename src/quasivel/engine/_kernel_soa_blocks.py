@@ -1,16 +1,16 @@
 """The block forms of the plant, the GVC law and the metrics for the structure-of-arrays batch kernel.
 
-Each function computes a block of :data:`~quasivel.sim._kernel_soa_math.W` runs as a sequence of
+Each function computes a block of :data:`~quasivel.engine._kernel_soa_math.W` runs as a sequence of
 short ``for w in range(W)`` loops, one per output entry, each with a few loads and one or two
 stores: LLVM unrolls each (W is a constant) and its SLP vectorizer, switched on for these entries
-(:func:`quasivel.sim._kernel_soa.slp_vectorize`), packs the W lanes into vector instructions.
-Lane indices are unsigned (:func:`~quasivel.sim._kernel_soa_math.ix`). Every quantity
+(:func:`quasivel.engine._kernel_soa.slp_vectorize`), packs the W lanes into vector instructions.
+Lane indices are unsigned (:func:`~quasivel.engine._kernel_soa_math.ix`). Every quantity
 of the block lives in one flat array ``S`` (a group's memory, :func:`group_layout`): quantity ``q``
 entry ``j`` of lane ``w`` is ``S[ix((q + j) * W + w)]``, so that every offset is a compile-time constant
 and LLVM can prove that no two quantities overlap. The operations are those of the scalar blocks
-(:func:`quasivel.sim._kernel_plant.derivatives_v`, :func:`quasivel.sim._kernel_law.law_n` for
-:data:`~quasivel.sim._kernel_law.LAW28`, :func:`quasivel.sim._kernel_metrics.accumulate`) in the
-same order; sin/cos come from :func:`~quasivel.sim._kernel_soa_math.sincos` (a table ``TRIG`` filled
+(:func:`quasivel.engine._kernel_plant.derivatives_v`, :func:`quasivel.engine._kernel_law.law_n` for
+:data:`~quasivel.engine._kernel_law.LAW28`, :func:`quasivel.engine._kernel_metrics.accumulate`) in the
+same order; sin/cos come from :func:`~quasivel.engine._kernel_soa_math.sincos` (a table ``TRIG`` filled
 before the lane loop).
 """
 
@@ -161,10 +161,10 @@ def rhs_still(S, XO, v, n, ne):
 
 @inline
 def derivatives(S, XO, DO, TU, discrete, v, n, ne):
-    """:func:`quasivel.sim._kernel_plant.derivatives_v` in every lane after its model terms, tau held at ``TU``.
+    """:func:`quasivel.engine._kernel_plant.derivatives_v` in every lane after its model terms, tau held at ``TU``.
 
     ``RHS`` holds the model terms (:func:`rhs_still`, or with a current
-    :func:`quasivel.sim._kernel_soa_features.rhs_current`); this adds g(eta) and writes
+    :func:`quasivel.engine._kernel_soa_features.rhs_current`); this adds g(eta) and writes
     ``S[DO:DO + m] = [eta_dot, nu_dot (1), z_dot (14)]`` at the state ``S[XO:]``; sin/cos of the
     attitude are read from ``TRIG`` (``[s, c]`` of phi, theta, psi; of psi for H3, theta for V3).
     Where ``|cos(theta)| < cos_min`` (E6) the stage flag ``FL + 1`` is set (dx is still written:
@@ -227,7 +227,7 @@ def derivatives(S, XO, DO, TU, discrete, v, n, ne):
 # ----------------------------------------------------------------------------- the law
 @inline
 def law28(S, XO, robust, v, n, ne):
-    """:func:`quasivel.sim._kernel_law.law_n` for LAW28 (13)/(28) without a current feed-forward, in every lane.
+    """:func:`quasivel.engine._kernel_law.law_n` for LAW28 (13)/(28) without a current feed-forward, in every lane.
 
     Reads what the controller knows at ``XO`` (the state ``X``, or the measurement; Euler angles;
     sin/cos of its attitude from ``TRIG``) and the law array
@@ -291,12 +291,12 @@ def law28(S, XO, robust, v, n, ne):
 # ----------------------------------------------------------------------------- metrics
 @inline
 def accumulate(S, t, wgt, last, first, TU, n, ne):
-    """:func:`quasivel.sim._kernel_metrics.accumulate` in every lane (``wgt``, ``last``, ``first`` shared).
+    """:func:`quasivel.engine._kernel_metrics.accumulate` in every lane (``wgt``, ``last``, ``first`` shared).
 
     The applied force is read at ``TU`` (``TAU``, or the thrusters' ``T f``); saturation compares the
     law's command ``TAUC`` with its clipped value ``TAU``, not with the applied force.
 
-    Computes s_xi (:func:`quasivel.sim._kernel_law.sliding_xi`) into ``SX`` first.
+    Computes s_xi (:func:`quasivel.engine._kernel_law.sliding_xi`) into ``SX`` first.
     """
     PM, PMI, PDL, PDQ, PH, C, LIM, X0, X, XS, XN, K, TRIG, RT, RHS, AV, WV, TAUC, TAU, LV, SX, MT, FL, SZ = \
         group_layout(n, ne)

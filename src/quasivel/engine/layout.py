@@ -6,7 +6,7 @@ fields, from which the offsets, sizes and slices follow; the packing of a law
 (:func:`quasivel.sim.simulate.simulate_closed_loop`), the metrics' names (the batch, the sweep
 store), the real-time law's buffer and the C code generator read them from here.
 ``tests/test_layout.py`` holds the compiled kernel's own offsets
-(:func:`quasivel.sim._kernel_law.law_layout`, :func:`quasivel.sim._kernel_metrics.metrics_size`)
+(:func:`quasivel.engine._kernel_law.law_layout`, :func:`quasivel.engine._kernel_metrics.metrics_size`)
 to these tables.
 
 Layouts (n the degrees of freedom, ne the length of eta: n, or 7 with a quaternion; k thrusters):
@@ -28,7 +28,7 @@ from __future__ import annotations
 from ._kernel import bounds_size, log_width, n_log_samples, state_layout, state_size
 from ._kernel_law import COMPUTED_TORQUE, LAW28, PID, SMC
 from ._kernel_metrics import AXIS_METRICS, SCALAR_METRICS, metrics_size
-from ._structures import METHODS, act_structure
+from .structures import METHODS, act_structure
 
 __all__ = ["LAW28", "PID", "COMPUTED_TORQUE", "SMC", "LAW_KINDS", "LAW_FIELDS", "law_fields", "law_size",
            "law_offsets", "state_layout", "log_fields", "metrics_fields", "AXIS_METRICS", "SCALAR_METRICS",
@@ -80,7 +80,7 @@ def law_size(n: int) -> int:
 
 
 def law_offsets(n: int) -> tuple[int, ...]:
-    """The offsets the compiled law reads (:func:`quasivel.sim._kernel_law.law_layout`'s order):
+    """The offsets the compiled law reads (:func:`quasivel.engine._kernel_law.law_layout`'s order):
     ``K_D, hydro, k_I, Lambda, tau_max, kind, g1, g2, g3, robust, beta, phi, Upsilon_inv``.
 
     Parameters

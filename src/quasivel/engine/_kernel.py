@@ -3,14 +3,14 @@
 The blocks, each a small inlined function with its constants in a named structure (a tuple of
 arrays that numba compiles away), live by concept:
 
-* :mod:`quasivel.sim._kernel_plant`: the plant (1)-(2) with a current (Fossen 2011, eq. 10.1),
-  :data:`~quasivel.sim._kernel_plant.Plant`; the model's variant (3-DOF horizontal or vertical,
+* :mod:`quasivel.engine._kernel_plant`: the plant (1)-(2) with a current (Fossen 2011, eq. 10.1),
+  :data:`~quasivel.engine._kernel_plant.Plant`; the model's variant (3-DOF horizontal or vertical,
   6 DOF with Euler angles or a quaternion) is a compile-time constant;
-* :mod:`quasivel.sim._kernel_law`: the control law (28)/(34) with the robust term of (37) and the
-  baselines, on the flat law array ``c`` (below) and :data:`~quasivel.sim._kernel_law.LawX`;
-* :mod:`quasivel.sim._kernel_blocks`: the desired velocity and the current as tables, the thrusters
+* :mod:`quasivel.engine._kernel_law`: the control law (28)/(34) with the robust term of (37) and the
+  baselines, on the flat law array ``c`` (below) and :data:`~quasivel.engine._kernel_law.LawX`;
+* :mod:`quasivel.engine._kernel_blocks`: the desired velocity and the current as tables, the thrusters
   (allocation and dynamics), the sensors' delay line;
-* :mod:`quasivel.sim._kernel_metrics`: the per-run metrics of a batch.
+* :mod:`quasivel.engine._kernel_metrics`: the per-run metrics of a batch.
 
 (The cache directory is keyed on every one of these files, :mod:`quasivel._cache`: an edited
 block recompiles every entry.)
@@ -21,7 +21,7 @@ is :data:`Loop` (per run); scratch is :data:`Work` (per thread).
 
 The law array ``c = [M, D_lin, D_quad, K_D (n x n each), W, B, r_g, r_b, k_I (n), Lambda (n),
 tau_max (n), kind, g1 (n), g2 (n), g3 (n), robust, beta (n), phi (n), Upsilon^-1 (n x n)]``
-(:func:`law_size`, offsets by :func:`~quasivel.sim._kernel_law.law_layout`, the one description of
+(:func:`law_size`, offsets by :func:`~quasivel.engine._kernel_law.law_layout`, the one description of
 that layout, which the C code generator reads too) stays flat: it is what
 :class:`quasivel.control.RealTimeLaw` and the generated C code carry.
 
@@ -70,7 +70,7 @@ def state_layout(v: int) -> dict:
     Parameters
     ----------
     v : int
-        The model variant (:func:`~quasivel.sim._kernel_plant.variant`).
+        The model variant (:func:`~quasivel.engine._kernel_plant.variant`).
     """
     ne = eta_length(v)
     n = 3 if v in (H3, V3) else 6
@@ -599,6 +599,6 @@ BATCH = {E6: batchE6, Q6: batchQ6, H3: batchH3, V3: batchV3}
 BATCH_PLAIN = {E6: batchE6_plain, Q6: batchQ6_plain, H3: batchH3_plain, V3: batchV3_plain}
 
 
-# the single evaluations and the real-time law (sim/_kernel_single.py) are part of this module's interface
+# the single evaluations and the real-time law (engine/_kernel_single.py) are part of this module's interface
 from ._kernel_single import (derivatives, law, law_rt, law_v,  # noqa: E402, F401
                              reference_table)

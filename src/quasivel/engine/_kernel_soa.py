@@ -1,20 +1,20 @@
 """A batch of closed loops as a structure of arrays: W runs per block, one per vector lane.
 
-:func:`run_batch_soa` is a drop-in for :data:`quasivel.sim._kernel.BATCH` on the packed arrays that
+:func:`run_batch_soa` is a drop-in for :data:`quasivel.engine._kernel.BATCH` on the packed arrays that
 :func:`quasivel.sim.batch.pack_batch` builds, where :func:`soa_supported` says it applies (the
 law (28) of every run, Euler angles or 3 DOF; in 6 DOF also the current, the thrusters and the
-sensors of :mod:`quasivel.sim._kernel_soa_features`, entry :data:`SOA_FEAT`). The runs are
-regrouped in blocks of :data:`~quasivel.sim._kernel_soa_math.W` (a multiple of the host's doubles
+sensors of :mod:`quasivel.engine._kernel_soa_features`, entry :data:`SOA_FEAT`). The runs are
+regrouped in blocks of :data:`~quasivel.engine._kernel_soa_math.W` (a multiple of the host's doubles
 per vector register); each block's memory is one flat array with the run index innermost
-(:func:`~quasivel.sim._kernel_soa_blocks.group_layout`), and every stage of RK4, the plant, the law,
+(:func:`~quasivel.engine._kernel_soa_blocks.group_layout`), and every stage of RK4, the plant, the law,
 the stopping rule and the metrics is a short loop over the lanes that LLVM turns into vector code.
 
-A run stops by the rule of :func:`quasivel.sim._kernel.advance`, with its status, step count,
+A run stops by the rule of :func:`quasivel.engine._kernel.advance`, with its status, step count,
 ``info``, state and metrics as the scalar kernel leaves them; its lane is then masked (set back to
 its initial state and ignored) while the other lanes go on. A batch that is not a multiple of W is
 padded with copies of its last run, whose results are discarded. The blocks are spread over numba's
 threads. Each run equals the scalar kernel's within rounding: the same operations in the same order
-but for sin/cos (:func:`~quasivel.sim._kernel_soa_math.sincos`, within 2 ulp of libm) and the
+but for sin/cos (:func:`~quasivel.engine._kernel_soa_math.sincos`, within 2 ulp of libm) and the
 reassociation the scalar kernel's ``fastmath`` allows and this one does not use.
 """
 
@@ -29,7 +29,7 @@ import numba as nb
 import numpy as np
 
 from ._kernel_blocks import BLOCK, fill_table
-from ._structures import features_on
+from .structures import features_on
 from ._kernel_law import LAW28, law_layout
 from ._kernel_metrics import LAST, finish_metrics
 from ._kernel_plant import E6, H3, V3
@@ -144,7 +144,7 @@ def _advance_group(S, T, CTW, i0, i1, n_steps, t0, dt, hold, robust, discrete, b
                    status, steps, INFO, feat, v, n, ne):
     """Advance the W runs of one group (array ``S``) over steps [i0, i1) of the reference table ``T``.
 
-    The scalar kernel's step (:func:`quasivel.sim._kernel.advance`) lane by lane: the sensors'
+    The scalar kernel's step (:func:`quasivel.engine._kernel.advance`) lane by lane: the sensors'
     record; at a control tick the measurement, the law and its bound, the allocation; the
     thrusters; the sample, the discrete integrator, RK4 with tau held, the bounds and the pitch
     singularity at the step's end. A lane that stops is reported and masked. ``feat`` (None or 1,
@@ -388,12 +388,12 @@ def _dims(v: int) -> tuple[int, int]:
 
 
 def soa_supported(v, C, P, LX, ENV=None, ACT=None, SENS=None, flags=None) -> bool:
-    """Whether :func:`run_batch_soa` can run this batch (else use :data:`quasivel.sim._kernel.BATCH`).
+    """Whether :func:`run_batch_soa` can run this batch (else use :data:`quasivel.engine._kernel.BATCH`).
 
     It applies to the variants E6, H3 and V3, the law kind LAW28 ((13), (38), with or without the
     robust term of (37)) in every run, no extra damping terms (plant or law) and no current
     feed-forward; the discrete integrator everywhere, and in 6 DOF (E6) a current, at most
-    :data:`~quasivel.sim._kernel_soa_features.KMAX` thrusters (allocation and dynamics) and the
+    :data:`~quasivel.engine._kernel_soa_features.KMAX` thrusters (allocation and dynamics) and the
     sensors.
 
     Parameters
@@ -438,7 +438,7 @@ def _pack(X, P, C, LIM, MT, status, v, ACT=None, SENS=None):
     """The groups' arrays ``WS`` (G x size W) of a batch, padded to G W runs with copies of the last.
 
     With ``ACT`` and ``SENS`` the arrays also hold the features' memory
-    (:func:`~quasivel.sim._kernel_soa_features.feature_layout`).
+    (:func:`~quasivel.engine._kernel_soa_features.feature_layout`).
     """
     n, ne = _dims(v)
     B = X.shape[0]
@@ -461,7 +461,7 @@ def _pack(X, P, C, LIM, MT, status, v, ACT=None, SENS=None):
 
 
 def run_batch_soa(X, t0, dt, n_steps, hold, P, C, LX, ENV, ACT, SENS, flags, ref, MT, status, steps, LIM, INFO, v):
-    """Run B closed loops as the scalar batch :data:`quasivel.sim._kernel.BATCH` does, W per vector block.
+    """Run B closed loops as the scalar batch :data:`quasivel.engine._kernel.BATCH` does, W per vector block.
 
     Same packed arrays (:func:`quasivel.sim.batch.pack_batch`) and outputs, updated in place:
     ``X`` (B x m) the final (or offending) states, ``MT`` the metrics (finished for the runs that

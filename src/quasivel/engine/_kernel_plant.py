@@ -15,7 +15,7 @@ so that the inlined loops index ``M[i * n + j]`` as the flat kernel did)::
 The model's form is chosen at compile time by the variant ``v`` (:data:`H3`, :data:`V3`, :data:`E6`,
 :data:`Q6`): 3-DOF horizontal ``nu = [u, v, r]``, 3-DOF vertical ``nu = [u, w, q]``, 6 DOF with Euler
 angles (``eta`` of length 6), 6 DOF with a unit quaternion (``eta = [x, y, z, q_w, q_x, q_y, q_z]``,
-length 7). Every function is inlined into the entry points of :mod:`quasivel.sim._kernel` with ``v``,
+length 7). Every function is inlined into the entry points of :mod:`quasivel.engine._kernel` with ``v``,
 ``n`` and ``ne`` constants, so that LLVM folds the branches of the other variants away.
 """
 
@@ -273,7 +273,7 @@ def derivatives_v(x, tau, T, row, CT, current, p, dx, do, wk, cs, cos_min, discr
     (the NED current and its rate in ``CT[row]``) Fossen's (2011) eq. 10.1,
     ``M nu_dot = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta) + M_A nu_c_dot``, nu_r = nu - nu_c.
     ``z_dot`` is gated by ``cs[:n]`` (1 but during a PID's anti-windup) and zero with the discrete
-    integrator (the controller owns z). ``wk`` is scratch (:data:`quasivel.sim._kernel.Work`).
+    integrator (the controller owns z). ``wk`` is scratch (:data:`quasivel.engine._kernel.Work`).
     Returns SINGULAR where ``|cos(theta)| < cos_min`` with Euler angles (dx is then not written), else OK.
     """
     NU = ne

@@ -1,17 +1,17 @@
 """The real-vehicle features in the structure-of-arrays batch kernel: current, thrusters, sensors.
 
-The block forms, W runs per block, of the scalar kernel's features (:mod:`quasivel.sim._kernel_plant`,
-:mod:`quasivel.sim._kernel_blocks`, :func:`quasivel.sim._kernel.measure`), in the same order of
+The block forms, W runs per block, of the scalar kernel's features (:mod:`quasivel.engine._kernel_plant`,
+:mod:`quasivel.engine._kernel_blocks`, :func:`quasivel.engine._kernel.measure`), in the same order of
 operations:
 
 * the current: Fossen's (2011) eq. 10.1, ``C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r - M_A nu_c_dot``
   with ``nu_r = nu - nu_c`` (:func:`rhs_current`, against
-  :func:`~quasivel.sim._kernel_plant.derivatives_v`), the NED current of each run tabulated per
+  :func:`~quasivel.engine._kernel_plant.derivatives_v`), the NED current of each run tabulated per
   block with the run index innermost (:func:`fill_current_lanes`);
 * the thrusters: the allocation of tau to the thrusters stays scalar per lane (its active set
   differs from run to run, :func:`allocate_lanes`); their first-order lag, rate limit and
   ``tau = T f`` are lane loops (:func:`thrust_lanes`, against
-  :func:`~quasivel.sim._kernel_blocks.thrust_update`);
+  :func:`~quasivel.engine._kernel_blocks.thrust_update`);
 * the sensors: the delay line and the measurement ``y = [eta, nu](t - delay) + offsets``, scalar per
   lane (a few copies per step, :func:`record_lanes`, :func:`measure_lanes`).
 
@@ -71,7 +71,7 @@ def feature_layout(n, ne):
 def fill_current_lanes(t0, dt, i0, i1, ENV, b0, B, CT1, CTW):
     """Tabulate each lane's NED current over steps [i0, i1] into ``CTW[(row 6 + j) W + w]`` (rows as :func:`fill_table`).
 
-    ``CT1`` is one run's table (scratch, :func:`~quasivel.sim._kernel_blocks.fill_current`); lanes
+    ``CT1`` is one run's table (scratch, :func:`~quasivel.engine._kernel_blocks.fill_current`); lanes
     past the batch's end (padding) take the last run's current.
     """
     rows = 2 * (i1 - i0) + 1
@@ -87,7 +87,7 @@ def fill_current_lanes(t0, dt, i0, i1, ENV, b0, B, CT1, CTW):
 def rhs_current(S, XO, CTW, crow, v, n, ne):
     """``RHS = C_RB(nu) nu + C_A(nu_r) nu_r - M_A nu_c_dot + D(nu_r) nu_r`` at the state ``S[XO:]`` (eq. 10.1), 6 DOF.
 
-    The body current ``nu_c``, ``nu_c_dot`` (:func:`~quasivel.sim._kernel_plant.body_current`) of the
+    The body current ``nu_c``, ``nu_c_dot`` (:func:`~quasivel.engine._kernel_plant.body_current`) of the
     NED current at table row ``crow`` and the attitude's sin/cos in ``TRIG`` go to ``NUC``, ``NUCD``,
     nu_r to ``VR``.
     """
@@ -137,7 +137,7 @@ def rhs_current(S, XO, CTW, crow, v, n, ne):
 # ----------------------------------------------------------------------------- thrusters
 @inline
 def allocate_lanes(S, ACT, b0, B, tau_s, f_s, n, ne):
-    """``FC`` = the allocation of each active lane's ``TAU`` (:func:`~quasivel.sim._kernel_blocks.allocate_into`).
+    """``FC`` = the allocation of each active lane's ``TAU`` (:func:`~quasivel.engine._kernel_blocks.allocate_into`).
 
     Scalar per lane: the exact allocation's active set is the run's own. ``tau_s`` (n) and ``f_s``
     (k) are scratch.
@@ -160,7 +160,7 @@ def allocate_lanes(S, ACT, b0, B, tau_s, f_s, n, ne):
 
 @inline
 def thrust_lanes(S, k, n, ne):
-    """One step of the thrusters in every lane, then ``TAPP = T f`` (:func:`~quasivel.sim._kernel_blocks.thrust_update`)."""
+    """One step of the thrusters in every lane, then ``TAPP = T f`` (:func:`~quasivel.engine._kernel_blocks.thrust_update`)."""
     TAPP, F, FC, TT, FMIN, FMAX, ALPHA, RATE = feature_layout(n, ne)[7:15]
     for j in range(k):
         for w in range(W):
@@ -180,7 +180,7 @@ def thrust_lanes(S, k, n, ne):
 # ----------------------------------------------------------------------------- sensors
 @inline
 def record_lanes(S, i, n, ne):
-    """Store each lane's true ``[eta, nu]`` at the start of step i in its delay line (:func:`~quasivel.sim._kernel_blocks.record`)."""
+    """Store each lane's true ``[eta, nu]`` at the start of step i in its delay line (:func:`~quasivel.engine._kernel_blocks.record`)."""
     X = group_layout(n, ne)[8]
     DEL, RING = feature_layout(n, ne)[15:17]
     me = ne + n
@@ -193,7 +193,7 @@ def record_lanes(S, i, n, ne):
 
 @inline
 def measure_lanes(S, i, k, NOISE, b0, B, n, ne):
-    """``Y = [eta, nu](t_i - delay) + NOISE[b, k]`` and the controller's z, per lane (:func:`quasivel.sim._kernel.measure`).
+    """``Y = [eta, nu](t_i - delay) + NOISE[b, k]`` and the controller's z, per lane (:func:`quasivel.engine._kernel.measure`).
 
     Before t = 0 the state is the initial one (``X0``).
     """

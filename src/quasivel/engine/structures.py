@@ -1,6 +1,6 @@
-"""The kernel's named structures (:mod:`quasivel.sim._kernel`) built from the frozen parameter objects.
+"""The kernel's named structures (:mod:`quasivel.engine._kernel`) built from the frozen parameter objects.
 
-One function per block: the plant (:func:`~quasivel.sim._kernel_plant.plant_structure`), the law's
+One function per block: the plant (:func:`~quasivel.engine._kernel_plant.plant_structure`), the law's
 extras, the current, the thrusters, the sensors, the loop's flags and the stopping rule with a
 quaternion. A feature that is off gets its empty structure, which the kernel skips.
 """

@@ -1,6 +1,6 @@
 """Single evaluations of the compiled blocks (for tests and the NumPy oracles) and the real-time law.
 
-Part of :mod:`quasivel.sim._kernel`'s interface (re-exported there): :func:`derivatives`,
+Part of :mod:`quasivel.engine._kernel`'s interface (re-exported there): :func:`derivatives`,
 :func:`law`, :func:`law_v`, :func:`reference_table` and
 :func:`law_rt`, which :class:`quasivel.control.RealTimeLaw` locks to one signature.
 """

@@ -1,11 +1,11 @@
-"""Per-run tracking metrics accumulated inside the compiled kernel (:mod:`quasivel.sim._kernel`).
+"""Per-run tracking metrics accumulated inside the compiled kernel (:mod:`quasivel.engine._kernel`).
 
 The NumPy definitions, which these are tested against, are in :mod:`quasivel.sim.metrics`.
 Layout of the metrics array ``mt`` (:func:`metrics_size` entries): the per-axis blocks of
 :data:`AXIS_METRICS`, each ``n`` wide, then :data:`SCALAR_METRICS`, then the previous
 sample's applied tau (``n``, working memory of the total variation).
 
-These building blocks are called from the entry points of :mod:`quasivel.sim._kernel`; the
+These building blocks are called from the entry points of :mod:`quasivel.engine._kernel`; the
 cache directory is keyed on this file too (:mod:`quasivel._cache`), so an edit recompiles them.
 """
 

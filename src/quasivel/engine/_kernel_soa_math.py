@@ -1,4 +1,4 @@
-"""Building blocks of the structure-of-arrays batch kernel (:mod:`quasivel.sim._kernel_soa`): the block width and sin/cos.
+"""Building blocks of the structure-of-arrays batch kernel (:mod:`quasivel.engine._kernel_soa`): the block width and sin/cos.
 
 The block width :data:`W` is the number of runs advanced together, one per vector lane: the
 doubles of the host's widest vector register (LLVM's host features: 8 with AVX-512, 4 with AVX2,

@@ -2,7 +2,7 @@
 
 The NumPy forms these are tested against are the controllers' own ``__call__``
 (:mod:`quasivel.control`). The law's constants are the flat array ``c`` documented in
-:mod:`quasivel.sim._kernel` (shared with :class:`quasivel.control.RealTimeLaw` and the C code
+:mod:`quasivel.engine._kernel` (shared with :class:`quasivel.control.RealTimeLaw` and the C code
 generator), plus the named structure :data:`LawX` of the model's added mass and extra damping terms.
 """
 
@@ -58,7 +58,7 @@ def law_n(x, T, row, c, lx, ff, nuc, tau_cmd, tau, w, a, sc, cs, h, v, n):
     measurement of the discrete controller. ``lx`` (:data:`LawX`) holds the model's added mass and
     extra damping terms; with ``ff`` (current feed-forward) the body current ``nuc`` enters the model
     terms as ``C_RB(nu) v + C_A(nu_r) v + D(nu_r) v``, nu_r = nu - nu_c (Fossen 2011, eq. 10.1).
-    ``v`` is the model variant (:mod:`quasivel.sim._kernel_plant`): the vertical plane has its own C and g.
+    ``v`` is the model variant (:mod:`quasivel.engine._kernel_plant`): the vertical plane has its own C and g.
     """
     nn = n * n
     KD, H, KI, LAM, TMAX, KIND, G1, G2, G3, ROB, BETA, PHI, UI = law_layout(n)
