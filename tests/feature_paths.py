@@ -340,10 +340,12 @@ def _cosimulation(sc, tmp: Path, first: str) -> float:
     for k in range(steps + 1):
         t = k * h
         nu[k] = plant.get("nu", n)
-        nu_d, nu_d_dot = d.reference.evaluate(t)
-        for block, v in (("eta", plant.get("eta" + y, n)), ("nu", plant.get("nu" + y, n)), ("nu_d", nu_d),
-                         ("nu_d_dot", nu_d_dot)):
-            ctrl.set(block, v)
+        ctrl.set("eta", plant.get("eta" + y, n))
+        ctrl.set("nu", plant.get("nu" + y, n))
+        if not r_pose(d):  # a pose reference: the controller's guidance gives nu_d from eta, nu
+            nu_d, nu_d_dot = d.reference.evaluate(t)
+            ctrl.set("nu_d", nu_d)
+            ctrl.set("nu_d_dot", nu_d_dot)
         command = ctrl.get(u, m)
         if k == steps:
             break

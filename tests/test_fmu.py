@@ -445,16 +445,14 @@ def test_cli(tmp_path):
     vertical = tmp_path / "vertical.fmu"  # the vertical plane is carried (tests/test_fmu_planes.py)
     r = CliRunner().invoke(main, ["fmu", "case3_vertical", "--part", "plant", "--out", str(vertical)])
     assert r.exit_code == 0 and validate_fmu(str(vertical)) == [], r.output
-    for name, words in (("bluerov2_station_keeping", ("bluerov2_station_keeping.toml", "does not carry",
-                                                      "a pose reference")),):
-        if name in qv.builtin_scenarios():
-            _one_line_error(CliRunner().invoke(main, ["fmu", name, "--part", "plant", "--out",
-                                                      str(tmp_path / "p.fmu")]), *words)
     assert not (tmp_path / "p.fmu").exists()
 
 
 def test_features_not_in_the_c_are_refused(scenarios, tmp_path):
-    sc = qv.load_scenario("bluerov2_station_keeping")  # quaternion attitude is carried (tests/test_fmu_quaternion.py)
-    with pytest.raises(qv.QuasivelError, match="the plant FMU does not carry .*a pose reference"):
-        build_fmu(sc, "plant", tmp_path / "p.fmu")
+    """The current feed-forward (a pose reference is carried: tests/test_fmu_guidance.py; quaternion attitude:
+    tests/test_fmu_quaternion.py)."""
+    sc = qv.load_scenario("bluerov2_current")
+    ff = dataclasses.replace(sc, options={**sc.options, "current_feedforward": True})
+    with pytest.raises(qv.QuasivelError, match="the plant FMU does not carry current feed-forward"):
+        build_fmu(ff, "plant", tmp_path / "p.fmu")
     assert not (tmp_path / "p.fmu").exists()

@@ -101,23 +101,33 @@ def _closed_loop(fmu, sc) -> dict:
 
 
 def cosimulate(plant_fmu, controller_fmu, sc, tmp, t_final: float = T_FINAL) -> dict:
-    """Plant FMU + controller FMU in FMPy at h = the control period: the measurement into the law, f into the plant."""
+    """Plant FMU + controller FMU in FMPy at h = the control period: the measurement (``eta_m``, ``nu_m``;
+    the state without sensors) into the law, f (tau without thrusters) into the plant. With a pose reference
+    the controller's guidance makes nu_d from the measurement; its outputs ``eta_d``, ``nu_d`` are recorded."""
     n, k, h = sc.plant.dof, len(sc.plant.thrusters), sc.control_period
     plant = Slave(plant_fmu, tmp, "plant").start()
     ctrl = Slave(controller_fmu, tmp, "ctrl").start()
+    y = "_m" if "eta_m_1" in plant.vr else ""
+    u, m = ("f", k) if "f_1" in plant.vr else ("tau", n)
+    pose = "eta_d_1" in ctrl.vr
     steps = round(t_final / h)
-    got = {b: np.empty((steps + 1, m)) for b, m in (("eta", n), ("nu", n), ("f", k), ("tau", n))}
+    blocks = (("eta", n), ("nu", n), ("f", k), ("tau", n)) + ((("eta_d", n), ("nu_d", n)) if pose else ())
+    got = {b: np.empty((steps + 1, w)) for b, w in blocks}
     for i in range(steps + 1):
         t = i * h
         got["eta"][i], got["nu"][i] = plant.get("eta", n), plant.get("nu", n)
-        nu_d, nu_d_dot = sc.reference.evaluate(t)
-        for block, v in (("eta", plant.get("eta_m", n)), ("nu", plant.get("nu_m", n)), ("nu_d", nu_d),
-                         ("nu_d_dot", nu_d_dot)):
-            ctrl.set(block, v)
-        got["f"][i], got["tau"][i] = ctrl.get("f", k), ctrl.get("tau", n)
+        ctrl.set("eta", plant.get("eta" + y, n))
+        ctrl.set("nu", plant.get("nu" + y, n))
+        if not pose:
+            nu_d, nu_d_dot = sc.reference.evaluate(t)
+            ctrl.set("nu_d", nu_d)
+            ctrl.set("nu_d_dot", nu_d_dot)
+        for b, w in blocks[2:]:
+            if w:
+                got[b][i] = ctrl.get(b, w)
         if i == steps:
             break
-        plant.set("f", got["f"][i])
+        plant.set(u, got[u][i])
         ctrl.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
         plant.s.doStep(currentCommunicationPoint=t, communicationStepSize=h)
     assert plant.log == [] and ctrl.log == []

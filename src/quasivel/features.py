@@ -78,7 +78,10 @@ _VECTORIZED = frozenset({"current", "thrusters", "thruster_dynamics", "sensor_no
                          "vertical_plane", "beta", "saturation", "law_gvc", "law_slotine_li"})
 _LAW = frozenset({"sensor_rate", "discrete_integrator", "quaternion", "horizontal_plane", "beta", "saturation",
                   *LAWS})
-_FMU = frozenset({"sensor_rate", "discrete_integrator", "horizontal_plane", "beta", "saturation", *LAWS})
+#: The FMUs: the law of the C code; a pose reference through the C guidance in the controller and the closed
+#: loop; on the plant FMU, as the laws' features, it is carried by the plant co-simulated with the controller.
+_FMU = frozenset({"sensor_rate", "discrete_integrator", "horizontal_plane", "beta", "saturation", "pose_reference",
+                  *LAWS})
 _FMU_CONTROLLER = _FMU | {"thrusters", "vertical_plane", "damping_terms", "quaternion"}
 _FMU_PLANT = _FMU | {"current", "thrusters", "thruster_dynamics", "sensor_noise", "sensor_bias", "sensor_delay",
                      "vertical_plane", "damping_terms", "quaternion"}

@@ -23,6 +23,12 @@ Semantics (docs/fmu.md):
   law at the new state and ``nu_d(t)``, as the package's simulator does; the communication step
   is a whole number of control periods.
 
+With a pose reference (``QV_POSE``) the controller and the closed loop include the guidance of
+:mod:`quasivel.codegen.c_guidance` (``qv_guidance.h``) in place of the closed loop's
+``qv_reference.h``: ``qv_guidance_step`` at each control tick (the outer loop at the measurement,
+then the reference model to the next tick) gives the law its nu_d and nu_d_dot; the controller's
+reads run it on a copy of its state, as the law's; ``QV_VR_ETA_D`` holds the desired pose.
+
 The controller and the closed loop compile the law with ``tunable=True``
 (:mod:`quasivel.codegen.c_gains`): its gains are parameters (``QV_NGAINS`` of them from
 ``QV_VR_GAIN``); those set away from their start values before ``fmi2ExitInitializationMode``

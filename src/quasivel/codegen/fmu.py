@@ -18,6 +18,15 @@ surge, heave, pitch):
 * ``closed-loop``: outputs ``eta_*``, ``nu_*``, ``nu_d_*``, ``tau_*``; parameters ``eta0_*``, ``nu0_*``
   and the law's gains.
 
+A pose reference (:class:`~quasivel.guidance.references.PoseReference`, the guidance cascade) is
+computed by the guidance of ``quasivel codegen`` (:mod:`quasivel.codegen.c_guidance`,
+``qv_guidance.c``: the reference model and the kinematic outer loop (G1)-(G2),
+``nu_d = J(eta)^-1 (eta_d_dot - K_p (eta - eta_d))`` with its exact derivative) at each control
+tick, before the law: the controller's inputs are then ``eta_*``, ``nu_*`` alone and it outputs,
+after tau, the desired pose ``eta_d_*`` and the ``nu_d_*``, ``nu_d_dot_*`` it gave the law; the
+closed loop outputs ``eta_d_*`` before ``nu_d_*``. The plant is the plant alone, the same FMU
+whatever the reference.
+
 A real vehicle's features (:mod:`quasivel.features` lists what each part carries): with
 ``[actuators] allocation`` the plant's inputs are the k thrust commands ``f_1..f_k`` (N) in place of
 tau, through the thrusters' lag, rate limit and bounds (:mod:`quasivel.codegen.c_thrusters`), and
@@ -54,7 +63,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from ..guidance.references import refuse_pose
 from ..errors import ConfigError, QuasivelError
 from .c_fmi2 import PARTS, fmi2_config, fmi2_wrapper
 
@@ -92,10 +100,19 @@ _BLOCKS = {
 _WHAT = {"eta": "{d} {s} (eta, NED frame)", "nu": "{d} {s} (nu, body frame)", "tau": "{d} {s} (tau, body frame)",
          "eta0": "initial {d} {s}", "nu0": "initial {d} {s}", "nu_d": "desired {d} {s}",
          "nu_d_dot": "derivative of the desired {d} {s}",
+         "eta_d": "desired {d} {s} (eta_d: the reference model's pose at the last control tick)",
          "f": "thrust command of thruster {s} (the allocation's f_cmd)",
          "thrust": "thrust delivered by thruster {s} over the last RK4 step (after its lag, rate limit and bounds)",
          "eta_m": "measured {d} {s} (the sensors' eta at the last control tick: delayed, biased, noisy)",
          "nu_m": "measured {d} {s} (the sensors' nu at the last control tick: delayed, biased, noisy)"}
+
+#: With a pose reference: the blocks of the controller and the closed loop (the guidance inside).
+_POSE_BLOCKS = {
+    "controller": [("eta", "input"), ("nu", "input"), ("tau", "output"), ("eta_d", "output"), ("nu_d", "output"),
+                   ("nu_d_dot", "output")],
+    "closed-loop": [("eta", "output"), ("nu", "output"), ("eta_d", "output"), ("nu_d", "output"),
+                    ("tau", "output"), ("eta0", "parameter"), ("nu0", "parameter")],
+}
 
 #: With thrusters (k > 0): the blocks of k variables, and where they go in each part's table.
 _THRUST_BLOCKS = {"plant": ("tau", [("f", "input"), ("thrust", "output")]),
@@ -114,7 +131,8 @@ class FmuVariable:
     vr : int
         Value reference (0, 1, ... in the order of the table).
     block : str
-        ``eta``, ``nu``, ``tau``, ``nu_d``, ``nu_d_dot``, ``eta0``, ``nu0`` or ``gain``.
+        ``eta``, ``nu``, ``tau``, ``nu_d``, ``nu_d_dot``, ``eta_d``, ``eta0``, ``nu0``, ``f``,
+        ``thrust``, ``eta_m``, ``nu_m`` or ``gain``.
     causality : str
         ``input``, ``output`` or ``parameter``.
     start : float or None
@@ -167,7 +185,7 @@ class Fmu:
 
 
 def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=(), sensors=False,
-                  plane: str | None = None) -> list[FmuVariable]:
+                  plane: str | None = None, pose: bool = False) -> list[FmuVariable]:
     """The variable table of ``part`` for ``n`` degrees of freedom.
 
     Parameters
@@ -191,10 +209,14 @@ def fmu_variables(part: str, n: int, eta0=None, nu0=None, gains=(), thrusters=()
     plane : {None, "horizontal", "vertical"}, optional
         The plane of a 3-DOF vehicle, which names the axes (the vertical plane: ``[x, z, theta]``,
         ``[u, w, q]``, ``[X, Z, M]``); None is the horizontal plane.
+    pose : bool, optional
+        Whether the reference is a pose reference: the controller then takes ``eta_*``, ``nu_*``
+        alone and outputs ``eta_d_*``, ``nu_d_*``, ``nu_d_dot_*`` after tau (the guidance's); the
+        closed loop outputs ``eta_d_*`` before ``nu_d_*``. The plant has no reference: unchanged.
     """
     starts = {"eta0": list(eta0) if eta0 is not None else [0.0] * n,
               "nu0": list(nu0) if nu0 is not None else [0.0] * n}
-    blocks = list(_BLOCKS[_part(part)])
+    blocks = list(_POSE_BLOCKS[part] if pose and part in _POSE_BLOCKS else _BLOCKS[_part(part)])
     if thrusters:
         at, instead = _THRUST_BLOCKS[part]
         i = [b for b, _ in blocks].index(at)
@@ -247,8 +269,17 @@ def _dependencies(part: str, n: int, variables: list[FmuVariable], plane: str | 
     index = {v.name: v.vr + 1 for v in variables}
     gains = [v.vr + 1 for v in variables if v.block == "gain"]
     outputs, initial = {}, {}
+    pose = "eta_d_1" in index
+    state0 = [index[f"{b}0_{k + 1}"] for b in ("eta", "nu") for k in range(n)] if part != "controller" else []
     for v in variables:
         if v.causality != "output":
+            continue
+        if part == "controller" and pose:  # the guidance's outer loop reads the whole measurement (eta, nu)
+            deps = [index[f"eta_{i + 1}"] for i in range(n)]
+            if v.block != "eta_d":  # eta_d: the reference model, started at the first measured pose
+                deps += [index[f"nu_{i + 1}"] for i in range(n)]
+            outputs[v.name] = sorted(deps)
+            initial[v.name] = sorted(deps + (gains if v.block in ("tau", "f") else []))
             continue
         if part == "controller":  # direct feedthrough: tau and f depend on nu, nu_d, nu_d_dot and g(eta)'s angles
             eta = [4, 5] if n == 6 else ([3] if plane == "vertical" else [])  # phi, theta; theta
@@ -264,7 +295,11 @@ def _dependencies(part: str, n: int, variables: list[FmuVariable], plane: str | 
         elif v.block in ("eta_m", "nu_m"):  # the first measurement: of the initial state (and its delay)
             initial[v.name] = sorted(index[f"{b}0_{k + 1}"] for b in ("eta", "nu") for k in range(n))
         elif v.block in ("tau", "f"):  # the closed loop's first force: the law at the initial state
-            initial[v.name] = sorted([index[f"{b}0_{k + 1}"] for b in ("eta", "nu") for k in range(n)] + gains)
+            initial[v.name] = sorted(state0 + gains)
+        elif v.block == "eta_d":  # the reference model starts at the first measured pose
+            initial[v.name] = [index[f"eta0_{k + 1}"] for k in range(n)]
+        elif v.block == "nu_d" and pose:  # the outer loop at the first measurement
+            initial[v.name] = sorted(state0)
         else:
             initial[v.name] = []
     return outputs, initial
@@ -348,8 +383,10 @@ def _t_final(scenario) -> float:
 
 def _sources(scenario, part: str, controller: str | None):
     """The generated C files ``{name: text}`` of ``part``, dt, the control period, the law (None for the
-    plant) and the ``#define`` lines of the features (thrusters, sensors)."""
+    plant) and the ``#define`` lines of the features (thrusters, sensors, a pose reference)."""
+    from ..guidance.references import PoseReference
     from .c_current import c_current
+    from .c_guidance import c_guidance
     from .c_law import c_law, control_period
     from .c_plant import c_plant, plant_step
     from .c_reference import c_reference
@@ -361,7 +398,9 @@ def _sources(scenario, part: str, controller: str | None):
     thrusters = _thrusters(scenario)
     env = scenario.options.get("environment")
     sensors = scenario.options.get("sensors") if part != "controller" else None
-    defines = {"QV_NTHR": str(len(thrusters)), "QV_SENSORS": str(int(sensors is not None))}
+    pose = part != "plant" and isinstance(scenario.reference, PoseReference)
+    defines = {"QV_NTHR": str(len(thrusters)), "QV_SENSORS": str(int(sensors is not None)),
+               "QV_POSE": str(int(pose))}
     if part != "controller":
         plant = c_plant(scenario.plant, dt, current=env is not None,
                         attitude=scenario.options.get("attitude") or "euler")
@@ -377,7 +416,13 @@ def _sources(scenario, part: str, controller: str | None):
         files.update({"qv_law.h": law.header, "qv_law.c": law.source})
         if law.k != len(thrusters):
             raise ConfigError(f"the law allocates to {law.k} thrusters, the plant has {len(thrusters)}")
-    if part == "closed-loop":
+    if pose:  # the guidance of quasivel codegen, ticked by the FMU at the control ticks
+        g = c_guidance(scenario)
+        if abs(g.dt - dt) > 1e-12 * dt or g.hold != round(period / dt):
+            raise ConfigError(f"the guidance steps {g.hold} x {g.dt:g} s per tick, the FMU's loop "
+                              f"{round(period / dt)} x {dt:g} s: give the scenario a dt", key="dt")
+        files.update({"qv_guidance.h": g.header, "qv_guidance.c": g.source})
+    elif part == "closed-loop":
         ref = c_reference(scenario.reference)
         files.update({"qv_reference.h": ref.header, "qv_reference.c": ref.source})
     if sensors is not None:
@@ -417,7 +462,6 @@ def _check_features(scenario, part: str, controller: str | None = None) -> None:
     from .. import features
 
     features.check("fmu_" + part.replace("-", "_"), scenario, controller)
-    refuse_pose(scenario.reference, "the FMUs", scenario.source or f"scenario {scenario.name}")
     extra = sorted(k for k, v in scenario.options.items() if k not in _OPTIONS and v not in (None, False, "euler"))
     if extra:
         raise ConfigError(f"the FMUs do not model {', '.join(extra)} (docs/fmu.md lists what they carry); "
@@ -449,9 +493,8 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
     ConfigError
         An unknown part, an output path that does not end in ``.fmu`` or is a folder, a
         control period that is not a whole multiple of dt (closed loop), a feature the part does
-        not carry (:func:`quasivel.features.check`: the current feed-forward, a pose
-        reference), a start value a parameter's rule refuses, or gains the scenario
-        loader would refuse.
+        not carry (:func:`quasivel.features.check`: the current feed-forward), a start
+        value a parameter's rule refuses, or gains the scenario loader would refuse.
     QuasivelError
         Not on 64-bit Linux, no C compiler, or compilation failed.
     """
@@ -475,7 +518,8 @@ def build_fmu(scenario, part: str, out, controller: str | None = None) -> Fmu:
                           source=scenario.source, key="control_period")
     n = int(scenario.plant.dof)
     variables = fmu_variables(part, n, scenario.options.get("eta0"), scenario.options.get("nu0"), gains, thrusters,
-                              features["QV_SENSORS"] == "1", getattr(scenario.plant, "plane", None))
+                              features["QV_SENSORS"] == "1", getattr(scenario.plant, "plane", None),
+                              features["QV_POSE"] == "1")
     rules = parameter_rules(variables, law)
     for v, r in zip(variables, rules):  # the start values pass the rules fmi2SetReal applies
         why = None if r is None else r.refusal(v.start, v.name)

@@ -7,7 +7,10 @@
  * controller's output tau is the law at the current inputs and z_k (direct feedthrough, computed on a
  * copy of the law's state) and its fmi2DoStep calls qv_law_step once (z_{k+1} = z_k + QV_PERIOD
  * (nu_d - nu)), h = QV_PERIOD; the closed loop does, per control period, QV_HOLD RK4 steps with tau
- * held, then the law at the new state and nu_d(t), as the package's simulator does. The law's gains are
+ * held, then the law at the new state and nu_d(t), as the package's simulator does. With a pose reference
+ * (QV_POSE) nu_d and nu_d_dot are the guidance's (qv_guidance.h, the generated guidance of `quasivel codegen`:
+ * the outer loop (G1)-(G2) at the measurement, then the reference model to the next tick), ticked at each
+ * control tick before the law, in the controller at its inputs eta, nu. The law's gains are
  * parameters (QV_NGAINS of them from QV_VR_GAIN, block after block of QV_FMU_N): those set away from
  * their start values before fmi2ExitInitializationMode are applied by qv_law_set_gain.
  *
@@ -38,7 +41,11 @@
 #if QV_HAS_LAW
 #include "qv_law.h"
 #endif
-#if QV_PART == QV_PART_CLOSED
+#define QV_HAS_GUIDANCE (QV_HAS_LAW && QV_POSE)
+
+#if QV_HAS_GUIDANCE
+#include "qv_guidance.h"
+#elif QV_PART == QV_PART_CLOSED
 #include "qv_reference.h"
 #endif
 #if QV_HAS_PLANT && QV_NTHR > 0
@@ -134,6 +141,9 @@ typedef struct {
 #if QV_HAS_LAW
     double law[QV_LAW_DOUBLES]; /* the law's state (z and a PID's memory), a qv_law */
     double nu_d_dot[QV_FMU_N]; /* closed loop: the reference's derivative at the current time */
+#endif
+#if QV_HAS_GUIDANCE
+    double guidance[QV_GUIDANCE_DOUBLES]; /* the guidance's state (reference model, its start), a qv_guidance */
 #endif
     double start_time;         /* s */
     double time;               /* s: start_time + count * QV_UNIT */
@@ -260,6 +270,9 @@ static void qv_reset_state(qv_fmu *c)
 #if QV_HAS_LAW
     qv_law_init((qv_law *)c->s.law);
 #endif
+#if QV_HAS_GUIDANCE
+    qv_guidance_init((qv_guidance *)c->s.guidance);
+#endif
     c->s.mode = QV_INSTANTIATED;
 }
 
@@ -372,8 +385,50 @@ static fmi2Status qv_gains_if_initializing(qv_fmu *c, double *law)
 }
 #endif
 
+#if QV_HAS_GUIDANCE || QV_PART == QV_PART_CLOSED
+/* nu_d and nu_d_dot of tick time t for the law: with a pose reference the guidance's at the measurement
+ * (eta, nu), which advances guidance (the committed state or a copy) to the next tick and puts eta_d in
+ * the outputs; else the reference nu_d(t) */
+static fmi2Status qv_desired(qv_fmu *c, double *guidance, double t, const double *eta, const double *nu,
+                             double *nu_d, double *nu_d_dot)
+{
+#if QV_HAS_GUIDANCE
+    const int code = qv_guidance_step((qv_guidance *)guidance, t, eta, nu, nu_d, nu_d_dot);
+    if (code == QV_G_ERR_ETA || code == QV_G_ERR_NU)
+        return qv_fail(c, "input %s_%d is not finite at t = %.17g s", code == QV_G_ERR_ETA ? "eta" : "nu",
+                       qv_nonfinite(code == QV_G_ERR_ETA ? eta : nu, QV_FMU_N) + 1, t);
+    if (code == QV_G_ERR_SINGULAR)
+        return qv_fail(c, "the guidance's outer loop: the pitch theta = %.17g rad is at the Euler-angle "
+                       "singularity of J(eta) at t = %.17g s", eta[QV_FMU_N == 6 ? 4 : 2], t);
+    if (code == QV_G_ERR_T)
+        return qv_fail(c, "the guidance's time t = %.17g s is not finite", t);
+    if (code != QV_G_OK)
+        return qv_fail(c, "the guidance gave a non-finite desired velocity at t = %.17g s", t);
+    qv_guidance_desired_pose((const qv_guidance *)guidance, c->s.r + QV_VR_ETA_D);
+#else
+    (void)c;
+    (void)guidance;
+    (void)eta;
+    (void)nu;
+    qv_reference(t, nu_d, nu_d_dot);
+#endif
+    return fmi2OK;
+}
+#endif
+
 #if QV_PART == QV_PART_CONTROLLER
 /* tau at the current inputs and z_k, on a copy of the law's state: fmi2GetReal may be called any number of times */
+#if QV_HAS_GUIDANCE
+/* the law's inputs nu_d, nu_d_dot (outputs here): the guidance at the inputs eta, nu, at the time of tick
+ * count as the kernel takes it (t_0 + i dt, i = count QV_G_HOLD), on guidance (committed or a copy) */
+static fmi2Status qv_controller_desired(qv_fmu *c, double *guidance)
+{
+    const double t = c->s.start_time + (double)(c->s.count * QV_G_HOLD) * QV_G_DT;
+    return qv_desired(c, guidance, t, c->s.r + QV_VR_ETA, c->s.r + QV_VR_NU, c->s.r + QV_VR_NU_D,
+                      c->s.r + QV_VR_NU_D_DOT);
+}
+#endif
+
 static fmi2Status qv_refresh(qv_fmu *c)
 {
     double copy[QV_LAW_DOUBLES];
@@ -384,6 +439,15 @@ static fmi2Status qv_refresh(qv_fmu *c)
     st = qv_gains_if_initializing(c, copy);
     if (st != fmi2OK)
         return st;
+#if QV_HAS_GUIDANCE
+    {
+        double guidance[QV_GUIDANCE_DOUBLES];
+        memcpy(guidance, c->s.guidance, sizeof guidance);
+        st = qv_controller_desired(c, guidance);
+        if (st != fmi2OK)
+            return st;
+    }
+#endif
     st = qv_law_at(c, copy, c->s.r + QV_VR_ETA, c->s.r + QV_VR_NU, c->s.r + QV_VR_NU_D, c->s.r + QV_VR_NU_D_DOT);
     c->s.fresh = st == fmi2OK;
     return st;
@@ -455,23 +519,35 @@ static fmi2Status qv_sample(qv_fmu *c, int commit)
 {
     double copy[QV_LAW_DOUBLES];
     double *law = c->s.law;
-#if QV_SENSORS
+#if QV_HAS_GUIDANCE
+    double guidance_copy[QV_GUIDANCE_DOUBLES];
+    double *guidance = c->s.guidance;
+#else
+    double *guidance = NULL;
+#endif
     double y[2 * QV_FMU_N];
+    fmi2Status st;
+#if QV_SENSORS
     if (qv_measure(c, y) != fmi2OK)
         return fmi2Error;
 #else
-    double y[2 * QV_FMU_N];
     qv_plant_view(c->s.x, y);
 #endif
-    qv_reference(c->s.start_time + (double)c->s.count * QVP_DT, c->s.r + QV_VR_NU_D, c->s.nu_d_dot);
     if (!commit) {
-        fmi2Status st;
         memcpy(copy, c->s.law, sizeof copy);
         law = copy;
         st = qv_gains_if_initializing(c, copy);
         if (st != fmi2OK)
             return st;
+#if QV_HAS_GUIDANCE
+        memcpy(guidance_copy, c->s.guidance, sizeof guidance_copy);
+        guidance = guidance_copy;
+#endif
     }
+    st = qv_desired(c, guidance, c->s.start_time + (double)c->s.count * QVP_DT, y, y + QV_FMU_N,
+                    c->s.r + QV_VR_NU_D, c->s.nu_d_dot);
+    if (st != fmi2OK)
+        return st;
     return qv_law_at(c, law, y, y + QV_FMU_N, c->s.r + QV_VR_NU_D, c->s.nu_d_dot);
 }
 #endif
@@ -628,6 +704,9 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     f->s.count = 0;
 #if QV_HAS_LAW
     qv_law_init((qv_law *)f->s.law);
+#if QV_HAS_GUIDANCE
+    qv_guidance_init((qv_guidance *)f->s.guidance);  /* started by the first tick, at the first measurement */
+#endif
     f->s.fresh = 0;
     st = qv_apply_gains(f, f->s.law);
     if (st != fmi2OK)
@@ -935,7 +1014,12 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunication
     f->s.time = f->s.start_time + (double)f->s.count * QVP_DT;
 #elif QV_PART == QV_PART_CONTROLLER
     (void)k;
-    /* one law step with the inputs of the step's start: tau_k and z_{k+1} = z_k + QV_PERIOD (nu_d - nu) */
+    /* one law step with the inputs of the step's start: tau_k and z_{k+1} = z_k + QV_PERIOD (nu_d - nu);
+     * with a pose reference the guidance's tick first (its nu_d, nu_d_dot; its reference model to t_{k+1}) */
+#if QV_HAS_GUIDANCE
+    if (qv_controller_desired(f, f->s.guidance) != fmi2OK)
+        return fmi2Error;
+#endif
     if (qv_law_at(f, f->s.law, f->s.r + QV_VR_ETA, f->s.r + QV_VR_NU, f->s.r + QV_VR_NU_D,
                   f->s.r + QV_VR_NU_D_DOT) != fmi2OK)
         return fmi2Error;
