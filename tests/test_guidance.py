@@ -317,8 +317,7 @@ def test_a_trajectory_file(tmp_path):
         scenario_from_dict(_with(reference={"type": "trajectory", "file": "bad.csv"}), source=str(tmp_path / "s.toml"))
 
 
-@pytest.mark.parametrize("args, path", [
-    (["fmu", "bluerov2_station_keeping", "--part", "controller", "--out", "{tmp}/c.fmu"], "the controller FMU"),
+@pytest.mark.parametrize("args, path", [  # the FMUs carry it (tests/test_fmu_guidance.py)
     (["robust-bound", "bluerov2_station_keeping", "--out", "{tmp}/r.toml"], "quasivel robust"),
 ])
 def test_paths_without_guidance_refuse_in_one_line(tmp_path, args, path):

@@ -20,7 +20,8 @@ _KINDS = ("gvc", "slotine_li", "pid", "computed_torque", "smc")
 @click.argument("scenario")
 @click.option("--part", required=True, metavar="[plant|controller|closed-loop]",
               help="The unit: the vehicle (input tau, outputs eta and nu), the control law (inputs eta, nu, "
-                   "nu_d, nu_d_dot, output tau) or the closed loop with its reference (outputs eta, nu, nu_d, tau).")
+                   "nu_d, nu_d_dot, output tau; with a pose reference inputs eta, nu and its guidance inside) "
+                   "or the closed loop with its reference (outputs eta, nu, nu_d, tau).")
 @click.option("--out", "out", type=click.Path(path_type=Path), required=True,
               help="The .fmu file to write (its folder is created).")
 @click.option("--controller", type=click.Choice(_KINDS), default=None,
@@ -30,7 +31,7 @@ def fmu(scenario, part, out, controller):
     """Build SCENARIO's plant, controller or closed loop as an FMI 2.0 co-simulation FMU (linux64).
 
     Generated C (the plant's RK4 at the scenario's dt, the law of `quasivel codegen`, the
-    reference nu_d(t)), compiled here with gcc into the --out file, no Python inside. The plant steps by
+    reference nu_d(t), or a pose reference's guidance), compiled here with gcc into the --out file, no Python inside. The plant steps by
     whole multiples of dt, the controller by exactly its control period, the closed loop by
     whole multiples of the control period. See docs/fmu.md.
     """
