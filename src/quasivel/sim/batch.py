@@ -142,7 +142,7 @@ def _use_soa(engine, v, C, P, LX, ENV, ACT, SENS, flags, active=()) -> bool:
 
 
 #: A batch packed for the kernels (:func:`pack_batch`): the arguments of
-#: :data:`quasivel.sim.entries.BATCH` (but ``chunk``) in their order, then the variant, the plane
+#: ``quasivel.engine.entries.BATCH`` (but ``chunk``) in their order, then the variant, the plane
 #: and the result's metadata.
 PackedBatch = namedtuple("PackedBatch", "X t0 dt n_steps hold P C LX ENV ACT SENS flags ref MT status steps LIM INFO "
                                         "v plane meta")

@@ -6,7 +6,7 @@ All integrals use the trapezoidal rule on the logged samples; errors are
 Clock. ``t`` is the simulation clock as logged (``Result.t``), which need not
 start at 0: the ITAE weight ``t`` and the windows "after 5 s" and "the last
 10 s" are read on that clock, exactly as the compiled kernel computes the same
-metrics for :func:`quasivel.simulate_batch` (``quasivel.sim.entries.accumulate``).
+metrics for :func:`quasivel.simulate_batch` (``quasivel.engine.entries.accumulate``).
 Durations are counted from the first sample ``t[0]``: the settling time is
 ``t_s - t[0]``.
 

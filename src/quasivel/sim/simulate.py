@@ -80,7 +80,7 @@ def _initial_state(n: int, eta0, nu0, z0, check_pitch: bool = True) -> np.ndarra
 
 
 def plant_arrays(plant: Vehicle) -> tuple:
-    """The plant's constants as the kernel's named structure :data:`quasivel.sim.entries.Plant`.
+    """The plant's constants as the kernel's named structure ``quasivel.engine.entries.Plant``.
 
     Parameters
     ----------
@@ -104,7 +104,7 @@ def kernel_for(n: int, plane: str | None = None, attitude: str = "euler", featur
     features : bool
         Whether any real-vehicle feature (current, thrusters, sensors, discrete integrator,
         current feed-forward) is on. Without them the entry with those features compiled out
-        (:data:`quasivel.sim.entries.RUN_PLAIN`) runs: the same operations, bit-identical results,
+        (``quasivel.engine.entries.RUN_PLAIN``) runs: the same operations, bit-identical results,
         about twice as fast (``benchmarks/run.py --only 9``).
     """
     v = entries.variant(n, plane, attitude)
