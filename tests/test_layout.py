@@ -62,3 +62,29 @@ def test_log_read_back_through_simulate():
     assert r.thrust.shape[1] == r.thrust_cmd.shape[1] == 8
     assert np.all(np.isfinite(r.lyapunov))
     assert np.any(r.tau_cmd != r.tau)  # the command and the thrusters' applied force are separate columns
+
+
+def test_each_structure_has_one_numba_type_whatever_the_mix():
+    """numba types a read-only array (a frozen parameter object's) apart from a writable one, and
+    compiles an entry in full for each new type: a feature on or off, GVC or a PID, the scenario's
+    plant or a sweep's scaled one must all give the entries the same types (one compile each)."""
+    import numba
+
+    from quasivel.engine import entries, structures
+
+    sc = qv.load_scenario("bluerov2_current")
+    o, dt = sc.options, 0.01
+    plain = qv.load_scenario("case3")
+    pairs = {
+        "Env": (structures.env_structure(o["environment"], 5.0), structures.env_structure(None, 5.0)),
+        "Act": (structures.act_structure(sc.plant, o["actuators"], dt),
+                structures.act_structure(plain.plant, None, dt)),
+        "Sens": (structures.sens_structure(o["sensors"], 10, 6, dt), structures.sens_structure(None, 10, 6, dt)),
+        "LawX": (structures.law_extras(sc.controller), structures.law_extras(sc.controller_for("pid"))),
+        "Plant": (entries.plant_structure(sc.plant), entries.plant_structure(sc.plant.scaled(linear_damping=1.1))),
+    }
+    for name, (a, b) in pairs.items():
+        assert numba.typeof(a) == numba.typeof(b), f"{name}: {numba.typeof(a)} != {numba.typeof(b)}"
+        for arr in a:
+            if isinstance(arr, np.ndarray):
+                assert arr.flags.writeable and arr.flags.c_contiguous, name

@@ -91,8 +91,10 @@ class RealTimeLaw:
         self._buf = np.zeros(11 * n + 2)
         model = controller.model
         kind = int(self._c[layout.law_fields(n)["kind"]][0])
-        self._M_A = np.ascontiguousarray(model.added_mass.ravel() if kind != layout.PID else np.zeros(n * n))
-        self._d_terms = np.ascontiguousarray(getattr(model, "damping_terms", np.zeros((0, 5))) if kind != layout.PID else np.zeros((0, 5)), dtype=float)
+        # writable copies (as engine.structures does): numba types a frozen model's read-only arrays apart
+        self._M_A = np.array(model.added_mass if kind != layout.PID else np.zeros((n, n)), dtype=float).ravel()
+        self._d_terms = np.array(getattr(model, "damping_terms", np.zeros((0, 5))) if kind != layout.PID
+                                 else np.zeros((0, 5)), dtype=float).reshape(-1, 5)
         self._vert = 1 if getattr(model, "plane", None) == "vertical" else 0
         self.tau_cmd = self._buf[6 * n : 7 * n]
         self.tau = self._buf[7 * n : 8 * n]

@@ -46,13 +46,14 @@ def plant_structure(plant) -> Plant:
         The simulated vehicle.
     """
     n = plant.dof
-    terms = np.asarray(getattr(plant, "damping_terms", np.zeros((0, 5))), dtype=float).reshape(-1, 5)
+    def own(a):  # writable copies: numba types a frozen (read-only) array apart from a writable one
+        return np.array(a, dtype=float, order="C").ravel()
+
+    terms = np.array(getattr(plant, "damping_terms", np.zeros((0, 5))), dtype=float).reshape(-1, 5)
     M_A = np.asarray(plant.added_mass, dtype=float)
     return Plant(
-        np.ascontiguousarray(plant.M.ravel()), np.ascontiguousarray(plant.M_inv.ravel()),
-        np.ascontiguousarray((plant.M - M_A).ravel()), np.ascontiguousarray(M_A.ravel()),
-        np.ascontiguousarray(plant.linear_damping.ravel()), np.ascontiguousarray(plant.quadratic_damping.ravel()),
-        np.ascontiguousarray(terms),
+        own(plant.M), own(plant.M_inv), own(plant.M - M_A), own(M_A), own(plant.linear_damping),
+        own(plant.quadratic_damping), terms,
         np.concatenate([[plant.weight, plant.buoyancy], plant.r_g, plant.r_b]).astype(float),
     )
 

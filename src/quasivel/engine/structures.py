@@ -20,6 +20,17 @@ INTEGRATORS = ("continuous", "discrete")
 METHODS = {"qp": 0, "pinv": 1}
 
 
+def _own(a) -> np.ndarray:
+    """A writable, C-contiguous float64 copy of ``a``.
+
+    numba types a read-only array apart from a writable one, and the parameter objects are frozen
+    (their arrays read-only) while an absent feature's empty structure is new zeros: without the
+    copy one entry would be compiled once per mix (a PID's zeros beside a GVC's model in
+    ``quasivel compare``, a current with thrusters against thrusters alone), each time in full.
+    """
+    return np.array(a, dtype=float, order="C")
+
+
 def law_extras(controller, c=None) -> "_kernel.LawX":
     """The controller model's added mass and extra damping terms (zeros for a model-free PID).
 
@@ -35,9 +46,8 @@ def law_extras(controller, c=None) -> "_kernel.LawX":
     c = controller.kernel_arrays() if c is None else c
     if int(c[getattr(_kernel.law_layout, "py_func", _kernel.law_layout)(n)[5]]) == _kernel.PID:
         return _kernel.LawX(np.zeros(n * n), np.zeros((0, 5)))
-    terms = np.asarray(getattr(model, "damping_terms", np.zeros((0, 5))), dtype=float).reshape(-1, 5)
-    return _kernel.LawX(np.ascontiguousarray(np.asarray(model.added_mass, dtype=float).ravel()),
-                        np.ascontiguousarray(terms))
+    terms = _own(getattr(model, "damping_terms", np.zeros((0, 5)))).reshape(-1, 5)
+    return _kernel.LawX(_own(model.added_mass).ravel(), terms)
 
 
 def env_structure(environment, t_final: float) -> "_kernel.Env":
@@ -55,7 +65,7 @@ def env_structure(environment, t_final: float) -> "_kernel.Env":
     from ..model.environment import current_table
 
     times, values = current_table(environment, t_final)
-    return _kernel.Env(np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(values, dtype=float))
+    return _kernel.Env(_own(times), _own(values))
 
 
 def act_structure(plant, actuators, dt: float) -> "_kernel.Act":
@@ -78,17 +88,17 @@ def act_structure(plant, actuators, dt: float) -> "_kernel.Act":
     if not thrusters:
         raise ConfigError(f"vehicle '{plant.name}' has no [[thrusters]] to allocate to", key="actuators.allocation")
     k = len(thrusters)
-    T = np.ascontiguousarray(plant.thruster_matrix, dtype=float)
+    T = _own(plant.thruster_matrix)
     f_min = np.array([th.f_min for th in thrusters], dtype=float)
     f_max = np.array([th.f_max for th in thrusters], dtype=float)
     w = getattr(actuators, "weights", None)
-    w = np.ones(k) if w is None else np.asarray(w, dtype=float)
+    w = np.ones(k) if w is None else _own(w)
     alpha = np.array([math.exp(-dt / th.time_constant) if th.time_constant > 0 else 0.0 for th in thrusters])
     rate = np.array([th.rate_limit * dt if math.isfinite(th.rate_limit) else math.inf for th in thrusters])
     method = getattr(actuators, "method", "qp")
     if method not in METHODS:
         raise ConfigError(f"must be one of {', '.join(METHODS)}, got {method!r}", key="actuators.method")
-    return _kernel.Act(T, f_min, f_max, np.ascontiguousarray(w), alpha, rate, METHODS[method])
+    return _kernel.Act(T, f_min, f_max, w, alpha, rate, METHODS[method])
 
 
 def sens_structure(sensors, n_ticks: int, n: int, dt: float) -> "_kernel.Sens":
@@ -109,8 +119,7 @@ def sens_structure(sensors, n_ticks: int, n: int, dt: float) -> "_kernel.Sens":
         return _kernel.Sens(np.zeros((0, 2 * n)), 0)
     from ..model.sensors import delay_steps, noise_table
 
-    return _kernel.Sens(np.ascontiguousarray(noise_table(sensors, n_ticks, n), dtype=float),
-                        int(delay_steps(sensors, dt)))
+    return _kernel.Sens(_own(noise_table(sensors, n_ticks, n)), int(delay_steps(sensors, dt)))
 
 
 def features_on(env, act, sens, flags) -> bool:
