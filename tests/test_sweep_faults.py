@@ -283,7 +283,7 @@ def test_a_chunk_that_kills_every_dask_worker_ends_the_sweep_with_one_line(tmp_p
     msg = str(e.value)
     assert f"samples {KILL_AT}..{KILL_AT + CHUNK - 1} killed its Dask worker" in msg and "\n" not in msg
     assert 0 < _rows(path) < 2 * N and _rows(path) % (2 * CHUNK) == 0
-    client.wait_for_workers(2, timeout=120)
+    client.wait_for_workers(2, timeout=300)  # the nannies restart the killed workers (slowly on a loaded host)
 
 
 def test_dask_workers_with_other_code_are_refused(tmp_path, client, monkeypatch):

@@ -137,8 +137,9 @@ def run_dask(run_chunk, ctx, chunks, client, on_rows, identity: tuple[str, str])
     Raises
     ------
     QuasivelError
-        A chunk killed its workers ``distributed.scheduler.allowed-failures`` times, and again
-        when it ran alone on the cluster, or came from a worker with other code or CPU.
+        A chunk killed its workers ``distributed.scheduler.allowed-failures`` times (and, where
+        other chunks had shared its workers, again when it ran alone), or came from a worker
+        with other code or CPU.
     """
     hosts: dict[str, int] = {}
     nthreads = client.nthreads()
@@ -171,10 +172,11 @@ def run_dask(run_chunk, ctx, chunks, client, on_rows, identity: tuple[str, str])
                     break
             if not in_flight:
                 return
-            # KilledWorker marks every chunk that was on a worker as often as it died, so it names the
-            # chunk that kills its workers and any chunk that shared a worker with it.  Each such chunk
-            # runs again alone on the cluster once the others are done: one that kills its worker then
-            # is the one, and is named; the others' rows are kept.
+            # KilledWorker marks every chunk that was on a worker each time it died: the chunk that kills
+            # its workers is always among the marked ones, with any chunk that shared its worker as
+            # often. A lone mark names it; of several, each but the last runs again alone on the cluster
+            # once the others are done (a chunk that kills its worker then is the one, and is named),
+            # and the last, if every other came back, is named without running it again.
             suspects = []
             for fut in futures:
                 ch = in_flight.pop(fut)
@@ -189,14 +191,18 @@ def run_dask(run_chunk, ctx, chunks, client, on_rows, identity: tuple[str, str])
                     for nxt in chunks:
                         submit(nxt)
                         break
-            for ch in suspects:
+            while suspects:
+                ch = suspects.pop(0)
+                if not suspects:
+                    raise QuasivelError(f"the chunk of samples {ch[0]}..{ch[-1]} killed its Dask worker again and "
+                                        "again (out of memory?); finished chunks are saved")
                 fut = client.submit(_chunk_on_worker, run_chunk, ctx, ch, pure=False)
                 in_flight[fut] = ch
                 try:
                     result = fut.result()
                 except distributed.KilledWorker:
-                    raise QuasivelError(f"the chunk of samples {ch[0]}..{ch[-1]} killed its Dask worker again and "
-                                        "again (out of memory?); finished chunks are saved") from None
+                    suspects = [ch]
+                    continue
                 del in_flight[fut]
                 fut.release()
                 accept(result)
