@@ -148,3 +148,14 @@ def test_architecture_md_draws_the_layers(layer):
     assert set(layer) in rows, f"docs/architecture.md does not draw the layer {layer}"
     order = [RANK[next(iter(r))] for r in rows if r and next(iter(r)) in RANK]
     assert order == sorted(order, reverse=True), "the picture lists the layers top to bottom"
+
+
+def test_every_source_path_the_docs_name_exists():
+    """README.md and docs/*.md name source files (``quasivel/sim/simulate.py``): each must exist."""
+    root = PKG.parents[1]
+    missing = []
+    for doc in [root / "README.md", *sorted((root / "docs").glob("*.md"))]:
+        for path in sorted(set(re.findall(r"quasivel/[A-Za-z_/]*\.py", doc.read_text()))):
+            if not (PKG.parent / path).exists():
+                missing.append(f"{doc.name}: {path}")
+    assert not missing, missing
