@@ -31,7 +31,7 @@ from quasivel.codegen.fmu import build_fmu
 from quasivel.sim.scenarios import scenario_from_dict
 from test_codegen_guidance import _horizontal, _raw, _vertical
 from test_fmu import Slave
-from test_fmu_features import cosimulate
+from test_fmu_features import _hold, _rel, cosimulate
 
 import fmpy  # noqa: E402
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
@@ -79,16 +79,6 @@ def fmus(scenarios, tmp_path_factory):
 
 def _t_final(sc) -> float:
     return float(sc.options["t_final"])
-
-
-def _rel(a, b) -> float:
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    assert a.shape == b.shape, (a.shape, b.shape)
-    return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
-
-
-def _hold(sc) -> int:
-    return round(sc.control_period / sc.options["dt"])
 
 
 def _run(sc):
