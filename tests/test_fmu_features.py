@@ -80,6 +80,16 @@ def runs(scenarios):
     return {s: sc.simulate(t_final=T_FINAL, log_every=1) for s, sc in scenarios.items()}
 
 
+def assert_variables(fmu, expect: dict, part: str):
+    """The FMU's variables of each causality are exactly ``expect``'s blocks, ``{causality: [(name, size)]}``,
+    in order (``name_1 ... name_size``); returns the model description."""
+    md = read_model_description(str(fmu.path))
+    for causality, blocks in expect.items():
+        got = [v.name for v in md.modelVariables if v.causality == causality]
+        assert got == [f"{b}_{i + 1}" for b, m in blocks for i in range(m)], (part, causality)
+    return md
+
+
 def _rel(a, b) -> float:
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     assert a.shape == b.shape, (a.shape, b.shape)
@@ -187,10 +197,7 @@ def test_the_variables_of_each_part(fmus, scenarios, key):
     for part in PARTS:
         fmu = fmus[(key, part)]
         assert validate_fmu(str(fmu.path)) == [], part
-        md = read_model_description(str(fmu.path))
-        for causality, blocks in expect[part].items():
-            got = [v.name for v in md.modelVariables if v.causality == causality]
-            assert got == [f"{b}_{i + 1}" for b, m in blocks for i in range(m)], (part, causality)
+        md = assert_variables(fmu, expect[part], part)
         f_vars = [v for v in md.modelVariables if v.name.startswith(("f_", "thrust_"))]
         assert all(v.unit == "N" for v in f_vars)
         names = [th.name for th in sc.plant.thrusters]

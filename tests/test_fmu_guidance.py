@@ -31,7 +31,7 @@ from quasivel.codegen.fmu import build_fmu
 from quasivel.sim.scenarios import scenario_from_dict
 from test_codegen_guidance import _horizontal, _raw, _vertical
 from test_fmu import Slave
-from test_fmu_features import _hold, _rel, cosimulate
+from test_fmu_features import _hold, _rel, assert_variables, cosimulate
 
 import fmpy  # noqa: E402
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
@@ -150,10 +150,7 @@ def test_the_variables_and_the_model_structure(fmus, scenarios):
     for part in PARTS:
         fmu = fmus[(key, part)]
         assert validate_fmu(str(fmu.path)) == [], part
-        md = read_model_description(str(fmu.path))
-        for causality, blocks in expect[part].items():
-            got = [v.name for v in md.modelVariables if v.causality == causality]
-            assert got == [f"{b}_{i + 1}" for b, m in blocks for i in range(m)], (part, causality)
+        md = assert_variables(fmu, expect[part], part)
         eta_d = [v for v in md.modelVariables if v.name.startswith("eta_d_")]
         assert [v.unit for v in eta_d] == ([] if part == "plant" else ["m"] * 3 + ["rad"] * 3)
     md = read_model_description(str(fmus[(key, "controller")].path))

@@ -73,11 +73,7 @@ GRAPH = {m: _imports(m) for m in MODULES}
 def _unit(module: str) -> str:
     """The layer unit of a module: its subpackage, or the top-level module's own name."""
     parts = module.split(".")
-    if len(parts) == 1:
-        return "__init__"
-    if (PKG / parts[1]).is_dir():
-        return parts[1]
-    return parts[1]
+    return "__init__" if len(parts) == 1 else parts[1]
 
 
 def test_every_unit_has_a_layer():
