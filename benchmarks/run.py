@@ -307,7 +307,7 @@ def _legacy_run(sc, dt, T):
     K = lk.n_log_samples(n_steps, 1)
     log_t, log = np.empty(K), np.empty((K, 6 * n + 1))
     ref = sc.reference.kernel_arrays()
-    st, _, k = lk.run6(x, 0.0, dt, n_steps, 1, 1, flat, c.kernel_arrays(), lk.RefArrays(*ref), log_t, log,
+    st, _, k = lk.run6(x, 0.0, dt, n_steps, 1, 1, flat, c.kernel_arrays(), lk.RefArrays(*ref[:4]), log_t, log,
                        np.zeros(0), False, lim, np.zeros(2))
     return log[:k]
 

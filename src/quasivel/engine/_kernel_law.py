@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
-from ._kernel_metrics import inline
+from ._kernel_metrics import block, inline
 from ._kernel_plant import V3, add_damping_terms, add_damping_times, add_restoring, add_restoring_vertical, coriolis_times
 
 #: The controller model's added mass M_A (n x n, flat; for the current feed-forward) and extra damping terms (m x 5).
@@ -34,7 +34,7 @@ def law_layout(n):
             ROB, ROB + 1, ROB + 1 + n, ROB + 1 + 2 * n)
 
 
-@inline
+@block
 def law_n(x, T, row, c, lx, ff, nuc, tau_cmd, tau, w, a, sc, cs, h, v, n):
     """One evaluation of the control law packed in ``c``; returns its quadratic L.
 
@@ -133,7 +133,7 @@ def law_n(x, T, row, c, lx, ff, nuc, tau_cmd, tau, w, a, sc, cs, h, v, n):
     return L
 
 
-@inline
+@block
 def sliding_xi(x, T, row, c, out, n):
     """``out[:n] = s_xi = Upsilon^-1 (nu~ + Lambda z)`` with the Upsilon^-1 and Lambda packed in ``c``."""
     LAM, UI = law_layout(n)[3], law_layout(n)[12]

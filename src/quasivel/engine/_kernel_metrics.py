@@ -20,12 +20,34 @@ import numpy as np
 #: LLVM interleave the short dot products; no assumption about nan/inf is made, so the
 #: non-finite checks stay exact.
 FLAGS = dict(nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
-#: the hot arithmetic blocks (the plant, the law, the thrusters' step), inlined into their callers
-#: in numba's IR: the size n is then a constant there and the per-step work one function
+#: the small arithmetic pieces (a rotation, C(nu) nu, a thruster's step), inlined in numba's IR
+#: into the block that uses them
 inline = nb.njit(inline="always", **FLAGS)
-#: the other blocks (tables, allocation, sensors, metrics, the loop itself): compiled once per
-#: signature, cached on disk, and called (one compile serves every entry that calls them)
+#: the blocks (the plant's derivatives, the law, tables, allocation, sensors, metrics, the loop
+#: itself): compiled once per signature, cached on disk, and called; one compile serves every entry
+#: that calls them. The size n and the variant reach them as literal arguments, on which numba
+#: specializes a called function as it does an inlined one (n is a constant in the machine code).
 block = nb.njit(cache=True, **FLAGS)
+
+#: LLVM's inlining threshold while the kernel is compiled (LLVM's own default at -O3 is 225-275).
+#: numba's inliner copies the IR of an ``inline="always"`` function into its caller and then runs
+#: its untyped passes (SSA reconstruction above all) over the whole; their cost grows faster than
+#: the function, and the closed loop inlined into one function took 38 s of the 46 s of a first
+#: ``quasivel run case3``. The blocks are therefore called, and LLVM inlines them into the loop
+#: when it optimizes the entry's module (a called block's bitcode is linked into its callers):
+#: with this threshold the loop is again one function in the machine code, as fast as the inlined
+#: one (``benchmarks/run.py --only 9``), for a third of the compile time (benchmarks/README.md).
+#: The option is LLVM's, so it holds for everything numba compiles in the process.
+LLVM_INLINE_THRESHOLD = 5000
+
+
+def _raise_inline_threshold() -> None:
+    import llvmlite.binding as llvm
+
+    llvm.set_option("quasivel", f"-inline-threshold={LLVM_INLINE_THRESHOLD}")
+
+
+_raise_inline_threshold()
 
 #: Times (s) after which the maximum |error| is accumulated, as in metrics.AFTER_TIMES.
 AFTER = (5.0, 10.0, 20.0, 30.0)

@@ -26,7 +26,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._kernel_metrics import inline
+from ._kernel_metrics import block, inline
 
 #: The plant's constants (module docstring).
 Plant = namedtuple("Plant", "M Minv M_RB M_A D_lin D_quad d_terms restoring")
@@ -265,7 +265,7 @@ def body_current(vc, R, v, nu, no, nuc, nucd, n):
 
 
 # ----------------------------------------------------------------------------- the plant
-@inline
+@block
 def derivatives_v(x, tau, T, row, CT, current, p, dx, do, wk, cs, cos_min, discrete, v, n, ne):
     """Closed-loop right-hand side, tau held: ``dx[do:do + ne + 2n] = [eta_dot, nu_dot (1), z_dot (14)]``.
 

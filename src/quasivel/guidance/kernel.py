@@ -1,6 +1,6 @@
 """The compiled form of the guidance layer: the outer loop and the reference model (numba).
 
-* :func:`outer_loop_row`, inlined into the closed loop (``quasivel.engine._kernel.advance``) at each
+* :func:`outer_loop_row`, called from the closed loop (``quasivel.engine._kernel.advance``) at each
   control tick: the desired velocity (G1) and its exact derivative (G2) of
   :mod:`quasivel.guidance.outer_loop` from the controller's measurement and the pose table's row;
 * :func:`reference_model_table`: the limited third-order model of
@@ -98,7 +98,7 @@ def _angular_quaternion(y, pose, k, K_p, T, row):
     T[row, 11] = -(p * b1 - q * b0) + g2 - 2.0 * K_p[5] * s * f2
 
 
-@_inline
+@_cached
 def outer_loop_row(y, pose, k, K_p, T, row, vertical, quat, n):
     """``T[row, :n] = nu_d`` and ``T[row, n:2n] = nu_d_dot`` from ``y = [eta, nu, ...]`` and ``pose[k]``.
 
