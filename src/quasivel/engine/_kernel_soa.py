@@ -37,15 +37,12 @@ from ._kernel_soa_blocks import accumulate, derivatives, group_layout, law28, rh
 from ._kernel_soa_features import (CT_ROWS, KMAX, allocate_lanes, feature_layout, fill_current_lanes,
                                    measure_lanes, pack_features, record_lanes, rhs_current, ring_length,
                                    thrust_lanes)
-from ._kernel_soa_math import W, ix, needs_libm, sincos
+from ._kernel_soa_math import SOA_FLAGS, W, ix, needs_libm, sincos
 
 __all__ = ["W", "run_batch_soa", "soa_supported", "SOA", "SOA_FEAT", "slp_vectorize"]
 
 OK, NONFINITE, SINGULAR, BOUND = 0, 1, 2, 3
 
-#: Flags of the SoA kernel: contraction into FMA only. Reassociation buys nothing here (the vector
-#: loops run across runs, not along a reduction) and would let LLVM rewrite the Cody-Waite reduction.
-SOA_FLAGS = dict(nogil=True, error_model="numpy", fastmath={"contract"})
 _inl = nb.njit(inline="always", **SOA_FLAGS)
 #: The group's advance and finish: compiled once (everything they call inlined, for LLVM's SLP
 #: vectorizer) and called from the thin parallel loop of the entries. Inlined into the prange body

@@ -19,7 +19,7 @@ from __future__ import annotations
 from ._kernel_law import law_layout
 from ._kernel_metrics import AFTER, inline, metrics_size
 from ._kernel_plant import E6, V3
-from ._kernel_soa_math import W, ix
+from ._kernel_soa_math import W, ix, soa_block
 
 _NA = 14  # len(AXIS_METRICS), checked in tests against _kernel_metrics
 
@@ -159,7 +159,7 @@ def rhs_still(S, XO, v, n, ne):
     add_damping(S, PDL, PDQ, NU, NU, RHS, n)
 
 
-@inline
+@soa_block
 def derivatives(S, XO, DO, TU, discrete, v, n, ne):
     """:func:`quasivel.engine._kernel_plant.derivatives_v` in every lane after its model terms, tau held at ``TU``.
 
@@ -225,7 +225,7 @@ def derivatives(S, XO, DO, TU, discrete, v, n, ne):
 
 
 # ----------------------------------------------------------------------------- the law
-@inline
+@soa_block
 def law28(S, XO, robust, v, n, ne):
     """:func:`quasivel.engine._kernel_law.law_n` for LAW28 (13)/(28) without a current feed-forward, in every lane.
 
@@ -289,7 +289,7 @@ def law28(S, XO, robust, v, n, ne):
 
 
 # ----------------------------------------------------------------------------- metrics
-@inline
+@soa_block
 def accumulate(S, t, wgt, last, first, TU, n, ne):
     """:func:`quasivel.engine._kernel_metrics.accumulate` in every lane (``wgt``, ``last``, ``first`` shared).
 

@@ -27,7 +27,7 @@ from ._kernel_blocks import BLOCK, Act, Env, allocate_into, fill_current
 from ._kernel_metrics import inline
 from ._kernel_plant import V3
 from ._kernel_soa_blocks import add_damping, coriolis, group_layout
-from ._kernel_soa_math import W, ix
+from ._kernel_soa_math import W, ix, soa_block
 
 #: Largest number of thrusters the vectorized kernel carries (as the generated C code).
 KMAX = 16
@@ -67,7 +67,7 @@ def feature_layout(n, ne):
 
 
 # ----------------------------------------------------------------------------- the current
-@inline
+@soa_block
 def fill_current_lanes(t0, dt, i0, i1, ENV, b0, B, CT1, CTW):
     """Tabulate each lane's NED current over steps [i0, i1] into ``CTW[(row 6 + j) W + w]`` (rows as :func:`fill_table`).
 
@@ -83,7 +83,7 @@ def fill_current_lanes(t0, dt, i0, i1, ENV, b0, B, CT1, CTW):
                 CTW[ix((r * 6 + j) * W + w)] = CT1[r, j]
 
 
-@inline
+@soa_block
 def rhs_current(S, XO, CTW, crow, v, n, ne):
     """``RHS = C_RB(nu) nu + C_A(nu_r) nu_r - M_A nu_c_dot + D(nu_r) nu_r`` at the state ``S[XO:]`` (eq. 10.1), 6 DOF.
 
@@ -135,7 +135,7 @@ def rhs_current(S, XO, CTW, crow, v, n, ne):
 
 
 # ----------------------------------------------------------------------------- thrusters
-@inline
+@soa_block
 def allocate_lanes(S, ACT, b0, B, tau_s, f_s, n, ne):
     """``FC`` = the allocation of each active lane's ``TAU`` (:func:`~quasivel.engine._kernel_blocks.allocate_into`).
 
@@ -191,7 +191,7 @@ def record_lanes(S, i, n, ne):
             S[ix((RING + r * me + j) * W + w)] = S[ix((X + j) * W + w)]
 
 
-@inline
+@soa_block
 def measure_lanes(S, i, k, NOISE, b0, B, n, ne):
     """``Y = [eta, nu](t_i - delay) + NOISE[b, k]`` and the controller's z, per lane (:func:`quasivel.engine._kernel.measure`).
 

@@ -15,9 +15,20 @@ arguments (and NaN) are left to the caller's scalar fix-up (:func:`needs_libm`).
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from ._kernel_metrics import inline
+
+#: Flags of the SoA kernel: contraction into FMA only. Reassociation buys nothing here (the vector
+#: loops run across runs, not along a reduction) and would let LLVM rewrite the Cody-Waite reduction.
+SOA_FLAGS = dict(nogil=True, error_model="numpy", fastmath={"contract"})
+#: The SoA kernel's blocks (the plant's derivatives, the law, the metrics, the current, the
+#: allocation, the sensors): each compiled once, with these flags, cached, and called from the
+#: group's advance with the group's flat array and offsets; LLVM inlines them back into it
+#: (``_kernel_metrics.LLVM_INLINE_THRESHOLD``). Inlined in numba's IR, their untyped passes had run
+#: over the whole closed loop at once (105 s for the features entry).
+soa_block = nb.njit(cache=True, **SOA_FLAGS)
 
 
 def _host_vector_doubles() -> int:
