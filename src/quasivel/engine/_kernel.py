@@ -1,7 +1,8 @@
 """Compiled closed loop: plant, environment, thrusters, sensors, control law and RK4, one named structure per block.
 
-The blocks, each a small inlined function with its constants in a named structure (a tuple of
-arrays that numba compiles away), live by concept:
+The blocks, each a function with its constants in a named structure (a tuple of arrays that
+numba compiles away), called from the loop and inlined into it by LLVM
+(:data:`~quasivel.engine._kernel_metrics.LLVM_INLINE_THRESHOLD`), live by concept:
 
 * :mod:`quasivel.engine._kernel_plant`: the plant (1)-(2) with a current (Fossen 2011, eq. 10.1),
   :data:`~quasivel.engine._kernel_plant.Plant`; the model's variant (3-DOF horizontal or vertical,

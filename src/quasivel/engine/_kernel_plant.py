@@ -15,8 +15,9 @@ so that the inlined loops index ``M[i * n + j]`` as the flat kernel did)::
 The model's form is chosen at compile time by the variant ``v`` (:data:`H3`, :data:`V3`, :data:`E6`,
 :data:`Q6`): 3-DOF horizontal ``nu = [u, v, r]``, 3-DOF vertical ``nu = [u, w, q]``, 6 DOF with Euler
 angles (``eta`` of length 6), 6 DOF with a unit quaternion (``eta = [x, y, z, q_w, q_x, q_y, q_z]``,
-length 7). Every function is inlined into the entry points of :mod:`quasivel.engine._kernel` with ``v``,
-``n`` and ``ne`` constants, so that LLVM folds the branches of the other variants away.
+length 7). Every function is compiled with ``v``, ``n`` and ``ne`` constants (literal arguments of
+:func:`derivatives_v`, a called block; the small terms inlined into it), so that LLVM folds the
+branches of the other variants away.
 """
 
 from __future__ import annotations
