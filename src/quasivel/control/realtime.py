@@ -8,7 +8,7 @@ import numbers
 import numba as nb
 import numpy as np
 
-from ..engine import entries, layout
+from ..engine import entries, structures
 from ..errors import ArgumentError
 
 __all__ = ["RealTimeLaw"]
@@ -89,13 +89,8 @@ class RealTimeLaw:
         self._c = np.ascontiguousarray(controller.kernel_arrays(), dtype=np.float64)
         # [T (2n), w (3n), a (n), tau_cmd (n), tau (n), cs (2n + 1), L]: see quasivel.engine._kernel.law_rt
         self._buf = np.zeros(11 * n + 2)
-        model = controller.model
-        kind = int(self._c[layout.law_fields(n)["kind"]][0])
-        # writable copies (as engine.structures does): numba types a frozen model's read-only arrays apart
-        self._M_A = np.array(model.added_mass if kind != layout.PID else np.zeros((n, n)), dtype=float).ravel()
-        self._d_terms = np.array(getattr(model, "damping_terms", np.zeros((0, 5))) if kind != layout.PID
-                                 else np.zeros((0, 5)), dtype=float).reshape(-1, 5)
-        self._vert = 1 if getattr(model, "plane", None) == "vertical" else 0
+        self._M_A, self._d_terms = structures.law_extras(controller, self._c)
+        self._vert = 1 if getattr(controller.model, "plane", None) == "vertical" else 0
         self.tau_cmd = self._buf[6 * n : 7 * n]
         self.tau = self._buf[7 * n : 8 * n]
         self(np.zeros(3 * n), np.zeros(n), np.zeros(n))  # load the compiled law now, not in the loop

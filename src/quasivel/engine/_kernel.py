@@ -50,7 +50,7 @@ from ._kernel_metrics import (AFTER, AXIS_METRICS, FLAGS, SCALAR_METRICS, accumu
 from ._kernel_state import Loop, Work, new_work  # noqa: F401
 from ..guidance.kernel import outer_loop_row
 from ._kernel_plant import (E6, H3, Q6, V3, Plant, add_damping_times, body_current, coriolis_times,  # noqa: F401
-                            derivatives_v, euler_of_R, eta_length, plant_structure, rotation_euler, rotation_quat,
+                            derivatives_v, euler_of_R, eta_length, rotation_euler, rotation_quat,
                             variant)
 
 #: Kernel status codes: finished; a non-finite state or force; pitch at the singularity;

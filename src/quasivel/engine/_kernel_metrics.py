@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import llvmlite.binding as llvm
 import numba as nb
 import numpy as np
 
@@ -34,20 +35,14 @@ block = nb.njit(cache=True, **FLAGS)
 #: its untyped passes (SSA reconstruction above all) over the whole; their cost grows faster than
 #: the function, and the closed loop inlined into one function took 38 s of the 46 s of a first
 #: ``quasivel run case3``. The blocks are therefore called, and LLVM inlines them into the loop
-#: when it optimizes the entry's module (a called block's bitcode is linked into its callers):
-#: with this threshold the loop is again one function in the machine code, as fast as the inlined
-#: one (``benchmarks/run.py --only 9``), for a third of the compile time (benchmarks/README.md).
-#: The option is LLVM's, so it holds for everything numba compiles in the process.
+#: when it optimizes the entry's module (a called block's bitcode is linked into its callers). With
+#: the default threshold they stayed calls and case3 ran 35 % slower; with this one the loop is one
+#: function again, 4 % (case3) to 14 % (bluerov2_current) slower than numba's IR inlining made it,
+#: for a third of the compile time (``benchmarks/run.py --only 9``, benchmarks/README.md). The option
+#: is LLVM's, so it holds for everything numba compiles in the process, and LLVM keeps the first
+#: value a process sets.
 LLVM_INLINE_THRESHOLD = 5000
-
-
-def _raise_inline_threshold() -> None:
-    import llvmlite.binding as llvm
-
-    llvm.set_option("quasivel", f"-inline-threshold={LLVM_INLINE_THRESHOLD}")
-
-
-_raise_inline_threshold()
+llvm.set_option("quasivel", f"-inline-threshold={LLVM_INLINE_THRESHOLD}")
 
 #: Times (s) after which the maximum |error| is accumulated, as in metrics.AFTER_TIMES.
 AFTER = (5.0, 10.0, 20.0, 30.0)

@@ -25,8 +25,6 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
-import numpy as np
-
 from ._kernel_metrics import block, inline
 
 #: The plant's constants (module docstring).
@@ -36,27 +34,6 @@ Plant = namedtuple("Plant", "M Minv M_RB M_A D_lin D_quad d_terms restoring")
 H3, V3, E6, Q6 = 0, 1, 2, 3
 
 OK, SINGULAR = 0, 2
-
-
-def plant_structure(plant) -> Plant:
-    """The kernel's :data:`Plant` of a :class:`~quasivel.model.vehicle.Vehicle`.
-
-    Parameters
-    ----------
-    plant : Vehicle
-        The simulated vehicle.
-    """
-    n = plant.dof
-    def own(a):  # writable copies: numba types a frozen (read-only) array apart from a writable one
-        return np.array(a, dtype=float, order="C").ravel()
-
-    terms = np.array(getattr(plant, "damping_terms", np.zeros((0, 5))), dtype=float).reshape(-1, 5)
-    M_A = np.asarray(plant.added_mass, dtype=float)
-    return Plant(
-        own(plant.M), own(plant.M_inv), own(plant.M - M_A), own(M_A), own(plant.linear_damping),
-        own(plant.quadratic_damping), terms,
-        np.concatenate([[plant.weight, plant.buoyancy], plant.r_g, plant.r_b]).astype(float),
-    )
 
 
 def variant(dof: int, plane: str | None, attitude: str = "euler") -> int:

@@ -44,8 +44,8 @@ __all__ = ["W", "run_batch_soa", "soa_supported", "SOA", "SOA_FEAT", "slp_vector
 OK, NONFINITE, SINGULAR, BOUND = 0, 1, 2, 3
 
 _inl = nb.njit(inline="always", **SOA_FLAGS)
-#: The group's advance and finish: compiled once (everything they call inlined, for LLVM's SLP
-#: vectorizer) and called from the thin parallel loop of the entries. Inlined into the prange body
+#: The group's advance and finish: compiled once (the lane blocks they call inlined by LLVM, for its
+#: SLP vectorizer) and called from the thin parallel loop of the entries. Inlined into the prange body
 #: they made numba's parfor passes (liveness, copy propagation) run over the whole closed loop: minutes.
 _grp = nb.njit(cache=True, **SOA_FLAGS)
 

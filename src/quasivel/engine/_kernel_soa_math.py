@@ -25,9 +25,10 @@ from ._kernel_metrics import inline
 SOA_FLAGS = dict(nogil=True, error_model="numpy", fastmath={"contract"})
 #: The SoA kernel's blocks (the plant's derivatives, the law, the metrics, the current, the
 #: allocation, the sensors): each compiled once, with these flags, cached, and called from the
-#: group's advance with the group's flat array and offsets; LLVM inlines them back into it
-#: (``_kernel_metrics.LLVM_INLINE_THRESHOLD``). Inlined in numba's IR, their untyped passes had run
-#: over the whole closed loop at once (105 s for the features entry).
+#: group's advance with the group's flat array and offsets, for LLVM to inline back into it
+#: (``_kernel_metrics.LLVM_INLINE_THRESHOLD``: 1,000 bluerov2_current runs took 1.67 s so, 1.63 s
+#: with the blocks inlined in numba's IR). Inlined in numba's IR, their untyped passes had run over
+#: the whole closed loop at once (105.6 s for the features entry in ``quasivel warmup``).
 soa_block = nb.njit(cache=True, **SOA_FLAGS)
 
 

@@ -25,9 +25,10 @@ from ._kernel import (BATCH, BATCH_PLAIN, BOUND, NONFINITE, OK, RUN, RUN_PLAIN, 
 from ._kernel_blocks import Act, Env, RefArrays, Sens  # noqa: F401
 from ._kernel_law import LawX  # noqa: F401
 from ._kernel_metrics import AXIS_METRICS, LAST, SCALAR_METRICS, accumulate, metrics_size  # noqa: F401
-from ._kernel_plant import E6, H3, Q6, V3, Plant, eta_length, plant_structure, variant  # noqa: F401
+from ._kernel_plant import E6, H3, Q6, V3, Plant, eta_length, variant  # noqa: F401
 from ._kernel_single import reference_table  # noqa: F401
 from ._kernel_soa import run_batch_soa, soa_supported  # noqa: F401
+from .structures import plant_structure  # noqa: F401
 
 __all__ = ["RUN", "RUN_PLAIN", "BATCH", "BATCH_PLAIN", "run_batch_soa", "soa_supported", "law_rt", "variant",
            "eta_length", "E6", "Q6", "H3", "V3", "OK", "NONFINITE", "SINGULAR", "BOUND", "Plant", "plant_structure",

@@ -1,6 +1,6 @@
 """The kernel's named structures (:mod:`quasivel.engine._kernel`) built from the frozen parameter objects.
 
-One function per block: the plant (:func:`~quasivel.engine._kernel_plant.plant_structure`), the law's
+One function per block: the plant (:func:`plant_structure`), the law's
 extras, the current, the thrusters, the sensors, the loop's flags and the stopping rule with a
 quaternion. A feature that is off gets its empty structure, which the kernel skips.
 """
@@ -13,15 +13,15 @@ import numpy as np
 
 from ..errors import ConfigError
 from . import _kernel
-from ._kernel_plant import Q6, plant_structure, variant  # noqa: F401
+from ._kernel_plant import Q6, Plant, variant  # noqa: F401
 
 ATTITUDES = ("euler", "quaternion")
 INTEGRATORS = ("continuous", "discrete")
 METHODS = {"qp": 0, "pinv": 1}
 
 
-def _own(a) -> np.ndarray:
-    """A writable, C-contiguous float64 copy of ``a``.
+def writable(a) -> np.ndarray:
+    """A writable, C-contiguous float64 copy of ``a``: what every structure an entry takes is made of.
 
     numba types a read-only array apart from a writable one, and the parameter objects are frozen
     (their arrays read-only) while an absent feature's empty structure is new zeros: without the
@@ -29,6 +29,23 @@ def _own(a) -> np.ndarray:
     ``quasivel compare``, a current with thrusters against thrusters alone), each time in full.
     """
     return np.array(a, dtype=float, order="C")
+
+
+def plant_structure(plant) -> Plant:
+    """The kernel's :data:`~quasivel.engine._kernel_plant.Plant` of a :class:`~quasivel.model.vehicle.Vehicle`.
+
+    Parameters
+    ----------
+    plant : Vehicle
+        The simulated vehicle.
+    """
+    M_A = writable(plant.added_mass)
+    return Plant(
+        writable(plant.M).ravel(), writable(plant.M_inv).ravel(), (writable(plant.M) - M_A).ravel(), M_A.ravel(),
+        writable(plant.linear_damping).ravel(), writable(plant.quadratic_damping).ravel(),
+        writable(getattr(plant, "damping_terms", np.zeros((0, 5)))).reshape(-1, 5),
+        writable(np.concatenate([[plant.weight, plant.buoyancy], plant.r_g, plant.r_b])),
+    )
 
 
 def law_extras(controller, c=None) -> "_kernel.LawX":
@@ -46,8 +63,8 @@ def law_extras(controller, c=None) -> "_kernel.LawX":
     c = controller.kernel_arrays() if c is None else c
     if int(c[getattr(_kernel.law_layout, "py_func", _kernel.law_layout)(n)[5]]) == _kernel.PID:
         return _kernel.LawX(np.zeros(n * n), np.zeros((0, 5)))
-    terms = _own(getattr(model, "damping_terms", np.zeros((0, 5)))).reshape(-1, 5)
-    return _kernel.LawX(_own(model.added_mass).ravel(), terms)
+    terms = writable(getattr(model, "damping_terms", np.zeros((0, 5)))).reshape(-1, 5)
+    return _kernel.LawX(writable(model.added_mass).ravel(), terms)
 
 
 def env_structure(environment, t_final: float) -> "_kernel.Env":
@@ -65,7 +82,7 @@ def env_structure(environment, t_final: float) -> "_kernel.Env":
     from ..model.environment import current_table
 
     times, values = current_table(environment, t_final)
-    return _kernel.Env(_own(times), _own(values))
+    return _kernel.Env(writable(times), writable(values))
 
 
 def act_structure(plant, actuators, dt: float) -> "_kernel.Act":
@@ -88,11 +105,11 @@ def act_structure(plant, actuators, dt: float) -> "_kernel.Act":
     if not thrusters:
         raise ConfigError(f"vehicle '{plant.name}' has no [[thrusters]] to allocate to", key="actuators.allocation")
     k = len(thrusters)
-    T = _own(plant.thruster_matrix)
+    T = writable(plant.thruster_matrix)
     f_min = np.array([th.f_min for th in thrusters], dtype=float)
     f_max = np.array([th.f_max for th in thrusters], dtype=float)
     w = getattr(actuators, "weights", None)
-    w = np.ones(k) if w is None else _own(w)
+    w = np.ones(k) if w is None else writable(w)
     alpha = np.array([math.exp(-dt / th.time_constant) if th.time_constant > 0 else 0.0 for th in thrusters])
     rate = np.array([th.rate_limit * dt if math.isfinite(th.rate_limit) else math.inf for th in thrusters])
     method = getattr(actuators, "method", "qp")
@@ -119,7 +136,7 @@ def sens_structure(sensors, n_ticks: int, n: int, dt: float) -> "_kernel.Sens":
         return _kernel.Sens(np.zeros((0, 2 * n)), 0)
     from ..model.sensors import delay_steps, noise_table
 
-    return _kernel.Sens(_own(noise_table(sensors, n_ticks, n)), int(delay_steps(sensors, dt)))
+    return _kernel.Sens(writable(noise_table(sensors, n_ticks, n)), int(delay_steps(sensors, dt)))
 
 
 def features_on(env, act, sens, flags) -> bool:
