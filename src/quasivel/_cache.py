@@ -29,7 +29,7 @@ from importlib import metadata
 from pathlib import Path
 
 __all__ = ["configure_numba_cache", "default_cache_dir", "kernel_key", "kernel_sources", "cache_entries",
-           "clear_cache", "PRUNE_DAYS"]
+           "clear_cache", "c_compiler", "c_allocation", "PRUNE_DAYS"]
 
 #: The environment variable Numba reads its cache directory from.
 ENV = "NUMBA_CACHE_DIR"
@@ -37,7 +37,9 @@ ENV = "NUMBA_CACHE_DIR"
 ROOT = Path(__file__).resolve().parent
 #: The modules that define compiled functions (globs relative to the package); what they import
 #: from quasivel is added by :func:`kernel_sources`.
-KERNEL_GLOBS = ("engine/_kernel*.py", "model/allocation_kernel.py")
+KERNEL_GLOBS = ("engine/_kernel*.py", "model/allocation_kernel.py", "model/qv_alloc.c")
+#: Set to 0 to allocate with the numba form of the allocation instead of its C build (:func:`c_allocation`).
+C_ALLOCATION_ENV = "QUASIVEL_C_ALLOCATION"
 #: Directories of other keys unused for this many days are pruned.
 PRUNE_DAYS = 30
 
@@ -100,6 +102,23 @@ def kernel_sources() -> list[Path]:
     return sorted(seen)
 
 
+def c_compiler() -> str | None:
+    """The C compiler quasivel builds with: ``$CC``, else ``gcc``, else ``cc`` on the PATH; None if there is none."""
+    return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+
+
+def c_allocation() -> str | None:
+    """The compiler the engine's thrust allocation is built with (:mod:`quasivel.model.allocation_c`), or None.
+
+    None, and the engine compiles the allocation's numba form, when there is no C compiler or
+    ``$QUASIVEL_C_ALLOCATION`` is ``0``. Part of :func:`kernel_key`: the two builds of the engine
+    never share a cache directory.
+    """
+    if os.environ.get(C_ALLOCATION_ENV, "").strip() == "0":
+        return None
+    return c_compiler()
+
+
 def _version(dist: str) -> str:
     try:
         return metadata.version(dist)
@@ -136,7 +155,7 @@ def kernel_key() -> str:
         h.update(p.relative_to(ROOT).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
     for dist in ("numba", "llvmlite", "numpy"):
         h.update(f"{dist} {_version(dist)}\0".encode())
-    h.update(f"python {sys.version_info[:2]}\0{_cpu()}".encode())
+    h.update(f"python {sys.version_info[:2]}\0{_cpu()}\0allocation {c_allocation() or 'numba'}".encode())
     version = _version("quasivel")
     return f"{version}-{h.hexdigest()[:16]}"
 

@@ -12,14 +12,13 @@ tolerances as macros. The kernel's scratch arrays become fixed-size arrays on th
 What the law allocates is what the kernel allocates (:func:`quasivel.engine._kernel.advance`,
 :func:`quasivel.engine._kernel_blocks.allocate_into`): the law's saturated ``tau``, once per control
 tick. The result is the commanded thrust ``f_cmd``; the thrusters' lag and rate limit are the
-plant's and are not generated. The C functions are in ``qv_alloc.c`` next to this module
-(pasted into ``qv_law.c``; it is not compiled alone).
+plant's and are not generated. The C functions are in ``quasivel/model/qv_alloc.c``, the file the
+compiled engine allocates with too (:mod:`quasivel.model.allocation_c`), pasted into ``qv_law.c``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -117,6 +116,8 @@ static const int qv_alloc_method = @METHOD@;  /* 0: exact two-stage QP, 1: clipp
 
 
 def _algorithm() -> str:
-    """The C text of the algorithm (``qv_alloc.c`` next to this module), without its file comment."""
-    text = Path(__file__).with_name("qv_alloc.c").read_text()
+    """The C text of the algorithm (:data:`quasivel.model.allocation_c.SOURCE`), without its file comment."""
+    from ..model.allocation_c import SOURCE
+
+    text = SOURCE.read_text()
     return "\n" + text[text.index("*/\n") + 3:]

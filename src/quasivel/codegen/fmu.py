@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -363,7 +362,9 @@ def _xml(part: str, scenario, ident: str, guid: str, n: int, variables, step: fl
 
 
 def _compiler() -> str:
-    cc = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    from .._cache import c_compiler
+
+    cc = c_compiler()
     if not cc:
         raise QuasivelError("no C compiler found to build the FMU: install gcc (e.g. apt-get install gcc) or set CC")
     return cc

@@ -28,8 +28,12 @@ from collections import namedtuple
 
 import numpy as np
 
+from ..model import allocation_c
 from ..model.allocation_kernel import allocate_pinv, allocate_qp
 from ._kernel_metrics import block, inline
+
+if allocation_c.ENABLED:  # built once per cache directory, loaded before any compiled entry that calls it
+    allocation_c.library()
 
 RefArrays = namedtuple("RefArrays", "offset terms times values pose K_p")
 Env = namedtuple("Env", "times values")
@@ -115,13 +119,29 @@ def fill_current(t0, dt, i0, i1, env, CT):
 
 
 # ----------------------------------------------------------------------------- thrusters
-@block
-def allocate_into(act, tau, f_cmd):
-    """``f_cmd`` = the allocation of the generalized force ``tau`` to the thrusters (``act.method``)."""
-    if act.method == 1:
-        allocate_pinv(act.T, tau, act.f_min, act.f_max, act.weights, f_cmd)
-    else:
-        allocate_qp(act.T, tau, act.f_min, act.f_max, act.weights, f_cmd)
+if allocation_c.ENABLED:
+    _allocate_c = allocation_c.allocate_c
+
+    @block
+    def allocate_into(act, tau, f_cmd):
+        """``f_cmd`` = the allocation of the generalized force ``tau`` to the thrusters (``act.method``).
+
+        The C build of the allocation (:mod:`quasivel.model.allocation_c`); every array C-contiguous.
+        """
+        _allocate_c(act.T.shape[0], act.T.shape[1], act.T.ctypes, act.f_min.ctypes, act.f_max.ctypes,
+                    act.weights.ctypes, act.method, tau.ctypes, f_cmd.ctypes)
+else:
+    @block
+    def allocate_into(act, tau, f_cmd):
+        """``f_cmd`` = the allocation of the generalized force ``tau`` to the thrusters (``act.method``).
+
+        The numba form of the allocation (:mod:`quasivel.model.allocation_kernel`): no C compiler, or
+        ``QUASIVEL_C_ALLOCATION=0``.
+        """
+        if act.method == 1:
+            allocate_pinv(act.T, tau, act.f_min, act.f_max, act.weights, f_cmd)
+        else:
+            allocate_qp(act.T, tau, act.f_min, act.f_max, act.weights, f_cmd)
 
 
 @inline

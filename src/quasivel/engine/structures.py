@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigError
+from ..model import allocation_c
 from . import _kernel
 from ._kernel_plant import Q6, Plant, variant  # noqa: F401
 
@@ -105,6 +106,9 @@ def act_structure(plant, actuators, dt: float) -> "_kernel.Act":
     if not thrusters:
         raise ConfigError(f"vehicle '{plant.name}' has no [[thrusters]] to allocate to", key="actuators.allocation")
     k = len(thrusters)
+    if k > allocation_c.K_MAX:
+        raise ConfigError(f"vehicle '{plant.name}' has {k} thrusters; the allocation takes at most {allocation_c.K_MAX}",
+                          key="actuators.allocation")
     T = writable(plant.thruster_matrix)
     f_min = np.array([th.f_min for th in thrusters], dtype=float)
     f_max = np.array([th.f_max for th in thrusters], dtype=float)

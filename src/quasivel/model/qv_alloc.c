@@ -1,10 +1,20 @@
-/* qv_alloc.c: the thrust allocation of the generated law, pasted into qv_law.c by `quasivel codegen`
- * (quasivel.codegen.c_alloc), after the constants it reads: QV_N, QV_K, QV_MM, the tolerances
- * QV_*_RTOL, qv_T (QV_TM), qv_f_min, qv_f_max, qv_w and qv_alloc_method. Not compiled alone.
+/* qv_alloc.c: the thrust allocation in C, in two builds:
+ * - pasted into qv_law.c by `quasivel codegen` (quasivel.codegen.c_alloc), after the constants it
+ *   reads: QV_N, QV_K, QV_MM, the tolerances QV_*_RTOL, qv_T (QV_TM), qv_f_min, qv_f_max, qv_w and
+ *   qv_alloc_method, the scenario's, baked in;
+ * - the compiled engine's allocation (quasivel.model.allocation_c): QV_N, QV_K and the arrays given
+ *   at each call, the scratch sized by QV_NS, QV_KS (default QV_N, QV_K) and QV_MM at their largest.
+ * Not compiled alone.
  *
  * The transcription of quasivel/model/allocation_kernel.py: one C function per numba function, in
  * its order, with the same names (qv_ prefix) and the same floating-point operations in the same order.
  */
+#ifndef QV_NS
+#define QV_NS QV_N
+#endif
+#ifndef QV_KS
+#define QV_KS QV_K
+#endif
 static double qv_maxd(double a, double b)  /* Python's max(a, b) */
 {
     return b > a ? b : a;
@@ -341,8 +351,8 @@ static double qv_ratio_test(const double *f, const double *z, const int *free_, 
 /* the scratch of one allocation (the kernel's _scratch), on the caller's stack */
 typedef struct {
     double A[QV_MM][QV_MM], V[QV_MM][QV_MM], beta[2 * QV_MM], b[2 * QV_MM];
-    double z[QV_K], f0[QV_K], r[QV_N], c[QV_N], lam[QV_N], y[QV_N];
-    int piv[QV_MM], free_[QV_K], excl[QV_K], strict[QV_K];
+    double z[QV_KS], f0[QV_KS], r[QV_NS], c[QV_NS], lam[QV_NS], y[QV_NS];
+    int piv[QV_MM], free_[QV_KS], excl[QV_KS], strict[QV_KS];
 } qv_alloc_work;
 
 /* stage 1, bounded least squares from the feasible f (in place): 0 attainable; 3 attainable and f
@@ -601,7 +611,7 @@ static int qv_allocate_pinv(const double *tau, double *f, qv_alloc_work *W)
 }
 
 /* f_cmd = the allocation of tau (the kernel's allocate_into); 0: T f = tau, 1: not attainable */
-static int qv_allocate(const double tau[QV_N], double f[QV_K])
+static int qv_allocate(const double *tau, double *f)
 {
     qv_alloc_work W;
     if (qv_alloc_method == 1)
