@@ -6,8 +6,9 @@ install a version of quasivel where only a block changed, and the old machine co
 loaded and run. Importing :mod:`quasivel` therefore sets ``NUMBA_CACHE_DIR``, unless the user
 has set it, to ``<base>/<key>``: ``<base>`` is a per-user directory (:func:`default_cache_dir`)
 and ``<key>`` (:func:`kernel_key`) a hash of every source file that goes into the compiled
-kernel (the ``_kernel*`` modules, the allocation kernel and every quasivel module they import,
-transitively), the numba and numpy versions and the CPU. A changed block, a new version or
+kernel (the ``_kernel*`` modules, the allocation kernel and its C text ``qv_alloc.c``, and every
+quasivel module they import, transitively), the numba and numpy versions, the CPU and which build
+of the thrust allocation the engine calls (:func:`c_allocation`). A changed block, a new version or
 another CPU compiles afresh into a directory of its own; two versions side by side do not
 overwrite each other's code. ``quasivel``, ``python -m quasivel``, ``import quasivel`` and the
 worker processes of a sweep (which inherit the environment) all read and write the same cache.
@@ -144,7 +145,8 @@ def kernel_key() -> str:
     """The name of the cache directory of this code: ``<quasivel version>-<hash>``.
 
     The hash covers the bytes of :func:`kernel_sources` (with their paths inside the package), the
-    numba, llvmlite and numpy versions, the Python version and the CPU (:func:`_cpu`).
+    numba, llvmlite and numpy versions, the Python version, the CPU (:func:`_cpu`) and the
+    allocation's build (:func:`c_allocation`: the compiler's path, or numba).
 
     Returns
     -------
