@@ -88,7 +88,15 @@ def engine_source() -> str:
 
 
 def _cache_dir() -> Path:
-    return Path(os.environ.get(_cache.ENV) or _cache.configure_numba_cache())
+    """The compiled kernel's cache directory, or a per-user one under the temporary directory if it is not writable."""
+    d = Path(os.environ.get(_cache.ENV) or _cache.configure_numba_cache())
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        if os.access(d, os.W_OK | os.X_OK):
+            return d
+    except OSError:
+        pass
+    return Path(tempfile.gettempdir()) / f"quasivel-{getattr(os, 'getuid', lambda: 0)()}" / d.name
 
 
 def library(cc: str | None = None) -> Path:
