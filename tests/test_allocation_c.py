@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -29,12 +30,13 @@ def test_the_engine_allocates_in_c_where_there_is_a_compiler():
 
 
 @pytest.mark.parametrize("method", ["qp", "pinv"])
-def test_c_build_is_the_numba_form_to_a_few_ulp_and_the_numpy_form(method):
+def test_c_build_is_the_numba_form_to_the_bit_and_the_numpy_form(method):
     sc = qv.load_scenario("bluerov2_current")
-    act = structures.act_structure(sc.plant, dataclasses_replace(sc.options["actuators"], method), 0.01)
+    act = structures.act_structure(sc.plant, dataclasses.replace(sc.options["actuators"], method=method), 0.01)
     kernel = allocate_qp if method == "qp" else allocate_pinv
     rng = np.random.default_rng(7)
-    worst_numba = worst_numpy = 0.0
+    worst_numpy = 0.0
+    differ = 0
     attained = {0: 0, 1: 0}
     for _ in range(400):
         tau = rng.normal(size=6) * rng.choice([1.0, 30.0, 300.0])  # inside the box, at its edge, far out
@@ -43,21 +45,15 @@ def test_c_build_is_the_numba_form_to_a_few_ulp_and_the_numpy_form(method):
         code = kernel(act.T, tau, act.f_min, act.f_max, act.weights, f_nb)
         attained[code] += 1
         scale = max(np.max(np.abs(f_nb)), 1.0)
-        worst_numba = max(worst_numba, np.max(np.abs(f_c - f_nb)) / scale)
+        differ += not np.array_equal(f_c, f_nb)  # the same operations in the same order, no contraction
         assert np.all(f_c >= act.f_min) and np.all(f_c <= act.f_max)
         if method == "qp":
             f_np = allocate(act.T, tau, act.f_min, act.f_max, act.weights)
             worst_numpy = max(worst_numpy, np.max(np.abs(f_c - f_np)) / scale)
-    print(f"{method}: C against numba {worst_numba:.1e}, against NumPy {worst_numpy:.1e}, codes {attained}")
+    print(f"{method}: C differs from numba in {differ} of 400, from NumPy by {worst_numpy:.1e}, codes {attained}")
     assert attained[0] > 50 and attained[1] > 50  # both attainable and unattainable forces were drawn
-    assert worst_numba <= 1e-13
+    assert differ == 0
     assert worst_numpy <= 1e-10
-
-
-def dataclasses_replace(actuators, method):
-    import dataclasses
-
-    return dataclasses.replace(actuators, method=method)
 
 
 def test_without_a_compiler_the_engine_compiles_the_numba_form_in_a_cache_of_its_own():

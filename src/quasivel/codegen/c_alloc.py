@@ -73,10 +73,9 @@ def c_alloc(scenario) -> CAlloc | None:
     ConfigError
         More than :data:`K_MAX` thrusters, naming the scenario file.
     """
-    from ..model.allocation import ATTAIN_RTOL, MULT_RTOL, STRICT_RTOL
-    from ..model.allocation_kernel import CHOL_RESIDUAL, CHOL_RTOL, RANK_RTOL
+    from ..model.allocation_c import tolerance_defines
     from ..engine.layout import METHODS, act_structure
-    from .c_literals import c_array, c_double
+    from .c_literals import c_array
 
     act = act_structure(scenario.plant, scenario.options.get("actuators"), scenario.options["dt"])
     k = int(act.T.shape[1])
@@ -87,9 +86,7 @@ def c_alloc(scenario) -> CAlloc | None:
                           source=scenario.source, key="actuators.allocation")
     method = {v: name for name, v in METHODS.items()}[int(act.method)]
     T = np.array(act.T, dtype=float)
-    tol = "\n".join(f"#define {name} {c_double(v)}" for name, v in (
-        ("QV_ATTAIN_RTOL", ATTAIN_RTOL), ("QV_MULT_RTOL", MULT_RTOL), ("QV_STRICT_RTOL", STRICT_RTOL),
-        ("QV_RANK_RTOL", RANK_RTOL), ("QV_CHOL_RTOL", CHOL_RTOL), ("QV_CHOL_RESIDUAL", CHOL_RESIDUAL)))
+    tol = tolerance_defines()
     data = "\n".join([
         c_array("qv_T", T, f"thrust configuration matrix T (N/N, N m/N), {T.shape[0]} x {k} row-major: "
                            "tau = T f (Fossen 2011, eq. 11.24)", per_line=k if k <= 8 else 8),

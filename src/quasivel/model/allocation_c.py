@@ -21,7 +21,7 @@ arguments live in thread-local variables during the call: the batch's threads ma
 
 Without a C compiler, or with ``QUASIVEL_C_ALLOCATION=0`` (:func:`quasivel._cache.c_allocation`),
 :data:`ENABLED` is False and the engine compiles the numba form: the same operations in the same
-order, which agree with the C build to a few units in the last place (``tests/test_allocation_c.py``).
+order, the same thrusts to the bit (``tests/test_allocation_c.py``).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from ..errors import QuasivelError
 from .allocation import ATTAIN_RTOL, MULT_RTOL, STRICT_RTOL
 from .allocation_kernel import CHOL_RESIDUAL, CHOL_RTOL, RANK_RTOL
 
-__all__ = ["ENABLED", "K_MAX", "SOURCE", "SYMBOL", "allocate_c", "engine_source", "library"]
+__all__ = ["ENABLED", "K_MAX", "SOURCE", "SYMBOL", "allocate_c", "engine_source", "library", "tolerance_defines"]
 
 #: The C text of the allocation, shared with the generated law.
 SOURCE = Path(__file__).with_name("qv_alloc.c")
@@ -79,12 +79,20 @@ long long quasivel_allocate(long long n, long long k, const double *T, const dou
 """
 
 
-def engine_source() -> str:
-    """The C text of the engine's build: the wrapper, the tolerances of the numba form, ``qv_alloc.c``, the entry."""
-    tolerances = "\n".join(f"#define {name} {value!r}" for name, value in (
+def tolerance_defines() -> str:
+    """The ``#define QV_*_RTOL`` lines ``qv_alloc.c`` reads: the numba form's tolerances, exact (``repr``).
+
+    Both builds use them: the engine's (:func:`engine_source`) and the generated law's
+    (:mod:`quasivel.codegen.c_alloc`).
+    """
+    return "\n".join(f"#define {name} {value!r}" for name, value in (
         ("QV_ATTAIN_RTOL", ATTAIN_RTOL), ("QV_MULT_RTOL", MULT_RTOL), ("QV_STRICT_RTOL", STRICT_RTOL),
         ("QV_RANK_RTOL", RANK_RTOL), ("QV_CHOL_RTOL", CHOL_RTOL), ("QV_CHOL_RESIDUAL", CHOL_RESIDUAL)))
-    return _WRAPPER.format(k_max=K_MAX, tolerances=tolerances) + SOURCE.read_text() + _ENTRY
+
+
+def engine_source() -> str:
+    """The C text of the engine's build: the wrapper, the tolerances of the numba form, ``qv_alloc.c``, the entry."""
+    return _WRAPPER.format(k_max=K_MAX, tolerances=tolerance_defines()) + SOURCE.read_text() + _ENTRY
 
 
 def _cache_dir() -> Path:
@@ -127,22 +135,22 @@ def library(cc: str | None = None) -> Path:
     out = _cache_dir() / f"qv_alloc-{hashlib.sha256(text.encode()).hexdigest()[:16]}.so"
     if not out.is_file():
         out.parent.mkdir(parents=True, exist_ok=True)
+        staged = out.with_name(f"{out.name}.{os.getpid()}.tmp")
         with tempfile.TemporaryDirectory(prefix="qv_alloc-") as tmp:
-            src, so = Path(tmp) / "qv_alloc_engine.c", Path(tmp) / "qv_alloc.so"
+            src = Path(tmp) / "qv_alloc_engine.c"
             src.write_text(text)
             try:
-                res = subprocess.run([cc, *CFLAGS, "-o", str(so), str(src), "-lm"], capture_output=True, text=True,
-                                     timeout=300)
+                res = subprocess.run([cc, *CFLAGS, "-o", str(staged), str(src), "-lm"], capture_output=True,
+                                     text=True, timeout=300)
+                problem = None if res.returncode == 0 and staged.is_file() else next(
+                    (ln for ln in res.stderr.splitlines() if "error" in ln), res.stderr.strip()[:200])
             except (OSError, subprocess.TimeoutExpired) as exc:
-                raise QuasivelError(f"building the thrust allocation with {cc} failed: {exc}; "
-                                    f"set {_cache.C_ALLOCATION_ENV}=0 to compile its numba form") from None
-            if res.returncode != 0 or not so.is_file():
-                first = next((ln for ln in res.stderr.splitlines() if "error" in ln), res.stderr.strip()[:200])
-                raise QuasivelError(f"building the thrust allocation with {cc} failed: {first}; "
-                                    f"set {_cache.C_ALLOCATION_ENV}=0 to compile its numba form")
-            staged = out.with_name(f"{out.name}.{os.getpid()}.tmp")
-            staged.write_bytes(so.read_bytes())
-            os.replace(staged, out)  # atomic: two processes building at once both leave a whole file
+                problem = str(exc)
+        if problem is not None:
+            staged.unlink(missing_ok=True)
+            raise QuasivelError(f"building the thrust allocation with {cc} failed: {problem}; "
+                                f"set {_cache.C_ALLOCATION_ENV}=0 to compile its numba form")
+        os.replace(staged, out)  # atomic: two processes building at once both leave a whole file
     llvm.load_library_permanently(str(out))
     return out
 
