@@ -6,8 +6,8 @@ largest self times of numba's compile events (``numba.core.event``) and of LLVM'
 optimization and code generation per library (``CPUCodeLibrary._optimize_final_module``,
 ``_finalize_final_module``, ``_optimize_functions``). Give it an empty cache, or it times loads:
 
-``XDG_CACHE_HOME=$(mktemp -d) .venv/bin/python benchmarks/compile_profile.py bluerov2_current [--allocation]
-[--inline-threshold 225]`` (the threshold is set before the engine sets its own: LLVM keeps the first).
+``XDG_CACHE_HOME=$(mktemp -d) .venv/bin/python benchmarks/compile_profile.py bluerov2_current [--allocation |
+--batch 1000] [--inline-threshold 225]`` (the threshold is set before the engine sets its own: LLVM keeps the first).
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?", default="bluerov2_current")
     ap.add_argument("--allocation", action="store_true", help="compile the engine's allocate_into alone")
+    ap.add_argument("--batch", type=int, default=0, metavar="N",
+                    help="a first qv.simulate_batch of N copies of the plant (the default engine) instead")
     ap.add_argument("--inline-threshold", type=int, default=None)
     ap.add_argument("--top", type=int, default=15)
     args = ap.parse_args()
@@ -70,6 +72,9 @@ def main():
         act = structures.act_structure(sc.plant, sc.options["actuators"], sc.options["dt"])
         allocate_into(act, np.zeros(act.T.shape[0]), np.zeros(act.T.shape[1]))
         what = "allocate_into"
+    elif args.batch:
+        qv.simulate_batch(sc, [sc.plant] * args.batch)
+        what = f"simulate_batch of {args.batch}"
     else:
         try:
             sc.simulate()

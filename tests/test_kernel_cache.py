@@ -16,6 +16,8 @@ from pathlib import Path
 
 import quasivel
 from quasivel import _cache
+from quasivel.engine import compiling
+from quasivel.engine.compiling import NOTICE_ENV
 
 PKG = Path(quasivel.__file__).resolve().parent
 
@@ -27,12 +29,17 @@ print(json.dumps({"eta": r.eta[-1].tolist(), "cache": c.CACHE_DIR}))
 
 
 def _run(root: Path, cache_home: Path) -> dict:
-    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONPATH")}
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONPATH", NOTICE_ENV)}
     env.update(PYTHONPATH=str(root), XDG_CACHE_HOME=str(cache_home), MPLBACKEND="Agg")
     proc = subprocess.run([sys.executable, "-c", _RUN], cwd=root, env=env, capture_output=True, text=True,
                           timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return {**json.loads(proc.stdout.strip().splitlines()[-1]), "stderr": proc.stderr}
+
+
+def _says_compiling(stderr: str, entry: str) -> bool:
+    return (f"quasivel: compiling the engine's {entry} for this machine" in stderr
+            and re.search(rf"quasivel: compiled {entry} in [0-9.]+ s", stderr) is not None)
 
 
 def test_edited_inlined_block_recompiles(tmp_path):
@@ -54,6 +61,45 @@ def test_edited_inlined_block_recompiles(tmp_path):
     base = cache / "quasivel" / "numba"
     assert {Path(first["cache"]).parent, Path(second["cache"]).parent} == {base}
     assert Path(first["cache"]).is_dir() and Path(second["cache"]).is_dir()
+    # a first call says on stderr that it compiles, and for how long; a cached one says nothing
+    assert _says_compiling(first["stderr"], "runE6_plain"), first["stderr"][-2000:]
+    assert _says_compiling(second["stderr"], "runE6_plain"), second["stderr"][-2000:]
+    third = _run(root, cache)
+    assert third["eta"] == second["eta"] and "compil" not in third["stderr"], third["stderr"][-2000:]
+
+
+def test_compile_notice_and_gc_around_a_compile(monkeypatch, capsys):
+    """The listener of quasivel.engine.compiling: a line after NOTICE_AFTER s; the GC off inside, on after."""
+    import gc
+    import time
+    import types
+
+    monkeypatch.setattr(compiling, "NOTICE_AFTER", 0.01)
+    monkeypatch.delenv(NOTICE_ENV, raising=False)
+    ours = types.SimpleNamespace(data={"dispatcher": types.SimpleNamespace(
+        py_func=types.SimpleNamespace(__module__="quasivel.engine._kernel", __qualname__="runE6"))})
+    theirs = types.SimpleNamespace(data={"dispatcher": types.SimpleNamespace(
+        py_func=types.SimpleNamespace(__module__="user_code", __qualname__="f"))})
+    assert gc.isenabled()
+    listener = compiling._Listener()
+    listener.on_start(theirs)  # another package's compile: not ours to announce or to tune
+    assert gc.isenabled() and listener.depth == 0
+    listener.on_end(theirs)
+    listener.on_start(ours)
+    listener.on_start(ours)  # nested: a called block
+    assert not gc.isenabled()
+    time.sleep(0.3)
+    listener.on_end(ours)
+    assert not gc.isenabled()  # still inside the outer compile
+    listener.on_end(ours)
+    assert gc.isenabled()
+    err = capsys.readouterr().err
+    assert "compiling the engine's runE6 for this machine" in err and "compiled runE6 in" in err
+    monkeypatch.setenv(NOTICE_ENV, "0")
+    listener.on_start(ours)
+    time.sleep(0.1)
+    listener.on_end(ours)
+    assert capsys.readouterr().err == ""
 
 
 def test_key_covers_every_kernel_module():
@@ -95,6 +141,7 @@ def test_warmup_reports_each_entry(tmp_path):
     proc = _cli("warmup", "--only", "real-time law", "--workers", "1", env=env)
     assert proc.returncode == 0, proc.stderr
     assert "compiling 1 entries" in proc.stderr and " s  real-time law" in proc.stderr
+    assert "compiling the engine's" not in proc.stderr  # the workers leave the report to warmup
     key_dir = tmp_path / "cache" / "quasivel" / "numba" / _cache.kernel_key()
     assert any(key_dir.rglob("*.nbi")), "warmup left nothing in the cache"
     info = _cli("cache", "info", env=env)

@@ -17,6 +17,8 @@ import llvmlite.binding as llvm
 import numba as nb
 import numpy as np
 
+from . import compiling
+
 #: Compiler flags of every compiled function of quasivel. Floating-point reassociation lets
 #: LLVM interleave the short dot products; no assumption about nan/inf is made, so the
 #: non-finite checks stay exact.
@@ -43,6 +45,7 @@ block = nb.njit(cache=True, **FLAGS)
 #: value a process sets.
 LLVM_INLINE_THRESHOLD = 5000
 llvm.set_option("quasivel", f"-inline-threshold={LLVM_INLINE_THRESHOLD}")
+compiling.install()  # a line on stderr while numba compiles, and the GC kept out of its way
 
 #: Times (s) after which the maximum |error| is accumulated, as in metrics.AFTER_TIMES.
 AFTER = (5.0, 10.0, 20.0, 30.0)

@@ -203,7 +203,9 @@ def reference_box(reference, t_final: float, samples: int = 2001) -> tuple[np.nd
     times = getattr(reference, "times", None)
     if isinstance(times, np.ndarray):
         t = np.union1d(t, times[(times >= 0) & (times <= t_final)])
-    a = np.abs(np.asarray(reference(t), dtype=float))
+    # the NumPy form: a check before the run needs no compiled kernel (its first call compiles for 2 s)
+    evaluate = getattr(reference, "evaluate_numpy", None)
+    a = np.abs(np.asarray(evaluate(t)[0] if evaluate is not None else reference(t), dtype=float))
     return a.min(axis=0), a.max(axis=0)
 
 

@@ -110,11 +110,20 @@ def compile_entry(name: str) -> tuple[str, float, str | None]:
     (str, float, str or None)
         The entry's name, the wall time (s), and the error's one line if it failed.
     """
+    from ..engine.compiling import NOTICE_ENV
+
+    before = os.environ.get(NOTICE_ENV)
+    os.environ[NOTICE_ENV] = "0"  # the caller reports each entry's time; no second line from the engine
     t0 = time.perf_counter()
     try:
         ENTRIES[name]()
     except Exception as exc:  # reported by the caller, the other entries go on
         return name, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}"
+    finally:
+        if before is None:
+            del os.environ[NOTICE_ENV]
+        else:
+            os.environ[NOTICE_ENV] = before
     return name, time.perf_counter() - t0, None
 
 
