@@ -11,8 +11,8 @@ functions, and around the outermost one:
 * it switches the cyclic garbage collector off (:func:`gc.disable`) and instead collects the
   young generations once after each compiled function (:func:`gc.collect` of generation 1).
   Numba's typing and lowering allocate millions of short-lived objects; with the collector's
-  automatic thresholds its collections took 15-20 % of a first compile (``benchmarks/cold.py``,
-  benchmarks/README.md). One collection per function keeps the garbage of the compile bounded
+  automatic thresholds its collections took about a sixth of a first compile
+  (``benchmarks/compile_gc.py``, benchmarks/README.md). One collection per function keeps the garbage of the compile bounded
   (the memory figure of that table), and the collector is switched back on when the compile ends.
 
 A compile in one thread is serialized by numba's compiler lock, so one depth counter per process
@@ -30,12 +30,15 @@ import time
 
 from numba.core import event
 
-__all__ = ["NOTICE_AFTER", "GC_COLLECT", "NOTICE_ENV", "install"]
+__all__ = ["NOTICE_AFTER", "GC_OFF", "GC_COLLECT", "NOTICE_ENV", "install"]
 
 #: Seconds of compiling after which the first line is written.
 NOTICE_AFTER = 1.0
-#: The generation :func:`gc.collect` is called with after each function numba compiles (the
-#: collector's automatic collections are off meanwhile); None: no collection until the end.
+#: Switch the collector off while quasivel's functions compile (False: its automatic collections
+#: run as usual, the baseline of ``benchmarks/compile_gc.py``).
+GC_OFF = True
+#: The generation :func:`gc.collect` is called with after each function numba compiles while the
+#: collector is off.
 GC_COLLECT = 1
 #: Environment variable: ``0`` silences the lines (the GC tuning stays).
 NOTICE_ENV = "QUASIVEL_COMPILE_NOTICE"
@@ -69,7 +72,8 @@ class _Listener(event.Listener):
             self.t0 = time.perf_counter()
             self.said = False
             self.enabled = gc.isenabled()
-            gc.disable()
+            if GC_OFF:
+                gc.disable()
             if os.environ.get(NOTICE_ENV, "1") != "0":
                 self.timer = threading.Timer(NOTICE_AFTER, self._say, (_name(ev),))
                 self.timer.daemon = True
@@ -80,14 +84,14 @@ class _Listener(event.Listener):
         if self.depth == 0:
             return
         self.depth -= 1
-        if GC_COLLECT is not None:
+        if GC_OFF:
             gc.collect(GC_COLLECT)
         if self.depth:
             return
         if self.timer is not None:
             self.timer.cancel()
             self.timer = None
-        if self.enabled:
+        if GC_OFF and self.enabled:
             gc.enable()
         if self.said:
             _write(f"quasivel: compiled {_name(ev)} in {time.perf_counter() - self.t0:.1f} s\n")
