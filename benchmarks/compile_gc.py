@@ -64,10 +64,11 @@ def main():
                 rows[gc].append(r)
                 print(f"  pair {i + 1} GC {gc:3s}: {r['wall']:6.2f} s wall, {r['cpu']:6.2f} s CPU, {r['mb']:5.0f} MB",
                       flush=True)
-        mean = {k: statistics.mean(x["wall"] for x in v) for k, v in rows.items()}
         mb = {k: max(x["mb"] for x in v) for k, v in rows.items()}
-        print(f"  mean wall: on {mean['on']:.2f} s, off {mean['off']:.2f} s; off/on {mean['off'] / mean['on']:.3f}; "
-              f"peak {mb['on']:.0f} / {mb['off']:.0f} MB")
+        for f in (statistics.mean, statistics.median):
+            m = {k: f(x["wall"] for x in v) for k, v in rows.items()}
+            print(f"  {f.__name__} wall: on {m['on']:.2f} s, off {m['off']:.2f} s; off/on {m['off'] / m['on']:.3f}")
+        print(f"  peak memory: on {mb['on']:.0f} MB, off {mb['off']:.0f} MB")
 
 
 if __name__ == "__main__":
