@@ -8,8 +8,8 @@ functions, and around the outermost one:
 * after :data:`NOTICE_AFTER` seconds of compiling it writes one line to stderr naming what compiles
   and where the machine code is kept, and a second line with the time when it is done, so a first
   ``quasivel run`` or a sweep's first chunk does not look hung;
-* it switches the cyclic garbage collector off (:func:`gc.disable`) and instead collects the
-  young generations once after each compiled function (:func:`gc.collect` of generation 1).
+* it switches the cyclic garbage collector off (``gc.disable()``) and instead collects the
+  young generations once after each compiled function (``gc.collect(1)``).
   Numba's typing and lowering allocate millions of short-lived objects; with the collector's
   automatic thresholds its collections took about a sixth of a first compile
   (``benchmarks/compile_gc.py``, benchmarks/README.md). One collection per function keeps the garbage of the compile bounded
@@ -37,7 +37,7 @@ NOTICE_AFTER = 1.0
 #: Switch the collector off while quasivel's functions compile (False: its automatic collections
 #: run as usual, the baseline of ``benchmarks/compile_gc.py``).
 GC_OFF = True
-#: The generation :func:`gc.collect` is called with after each function numba compiles while the
+#: The generation ``gc.collect`` is called with after each function numba compiles while the
 #: collector is off.
 GC_COLLECT = 1
 #: Environment variable: ``0`` silences the lines (the GC tuning stays).
