@@ -11,9 +11,9 @@ functions, and around the outermost one:
 * it switches the cyclic garbage collector off (``gc.disable()``) and instead collects the
   young generations once after each compiled function (``gc.collect(1)``).
   Numba's typing and lowering allocate millions of short-lived objects; with the collector's
-  automatic thresholds its collections took about a sixth of a first compile
-  (``benchmarks/compile_gc.py``, benchmarks/README.md). One collection per function keeps the garbage of the compile bounded
-  (the memory figure of that table), and the collector is switched back on when the compile ends.
+  automatic thresholds a first compile took 0-8 % longer (``benchmarks/compile_gc.py``,
+  benchmarks/README.md). One collection per function keeps the garbage of the compile bounded (the
+  same peak memory), and the collector is switched back on when the compile ends.
 
 A compile in one thread is serialized by numba's compiler lock, so one depth counter per process
 suffices. ``QUASIVEL_COMPILE_NOTICE=0`` silences the lines (``quasivel warmup``'s workers, which
@@ -28,7 +28,7 @@ import sys
 import threading
 import time
 
-from numba.core import event
+from numba.core import config, event
 
 __all__ = ["NOTICE_AFTER", "GC_OFF", "GC_COLLECT", "NOTICE_ENV", "install"]
 
@@ -63,7 +63,7 @@ class _Listener(event.Listener):
         self.t0 = 0.0
         self.timer = None
         self.said = False
-        self.enabled = True
+        self.gc_was_on = True
 
     def on_start(self, ev):
         if self.depth == 0:
@@ -71,7 +71,7 @@ class _Listener(event.Listener):
                 return
             self.t0 = time.perf_counter()
             self.said = False
-            self.enabled = gc.isenabled()
+            self.gc_was_on = gc.isenabled()
             if GC_OFF:
                 gc.disable()
             if os.environ.get(NOTICE_ENV, "1") != "0":
@@ -90,16 +90,15 @@ class _Listener(event.Listener):
             return
         if self.timer is not None:
             self.timer.cancel()
+            self.timer.join()  # a first line being written finishes before the second
             self.timer = None
-        if GC_OFF and self.enabled:
+        if GC_OFF and self.gc_was_on:
             gc.enable()
         if self.said:
             _write(f"quasivel: compiled {_name(ev)} in {time.perf_counter() - self.t0:.1f} s\n")
 
     def _say(self, name):
         self.said = True
-        from numba.core import config
-
         where = config.CACHE_DIR or "numba's default cache directory"
         _write(f"quasivel: compiling the engine's {name} for this machine (first use of this form; "
                f"kept in {where}) ...\n")

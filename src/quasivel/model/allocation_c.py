@@ -97,7 +97,7 @@ def engine_source() -> str:
 
 def _cache_dir() -> Path:
     """The compiled kernel's cache directory, or a per-user one under the temporary directory if it is not writable."""
-    d = Path(os.environ.get(_cache.ENV) or _cache.configure_numba_cache())
+    d = Path(_cache.configure_numba_cache())  # the user's NUMBA_CACHE_DIR if set
     try:
         d.mkdir(parents=True, exist_ok=True)
         if os.access(d, os.W_OK | os.X_OK):

@@ -31,7 +31,7 @@ import numpy as np
 from .. import _config
 from ..errors import ConfigError
 
-__all__ = ["table_options", "check_dissipativity", "reference_box", "INTEGRATORS", "ATTITUDES"]
+__all__ = ["table_options", "check_dissipativity", "reference_box", "reference_values", "INTEGRATORS", "ATTITUDES"]
 
 Number = float
 Vec = list[Number]
@@ -203,10 +203,26 @@ def reference_box(reference, t_final: float, samples: int = 2001) -> tuple[np.nd
     times = getattr(reference, "times", None)
     if isinstance(times, np.ndarray):
         t = np.union1d(t, times[(times >= 0) & (times <= t_final)])
-    # the NumPy form: a check before the run needs no compiled kernel (its first call compiles for 2 s)
-    evaluate = getattr(reference, "evaluate_numpy", None)
-    a = np.abs(np.asarray(evaluate(t)[0] if evaluate is not None else reference(t), dtype=float))
+    a = np.abs(reference_values(reference, t))
     return a.min(axis=0), a.max(axis=0)
+
+
+def reference_values(reference, t) -> np.ndarray:
+    """``nu_d(t)`` from the reference's NumPy form, for the checks before a run: no compiled kernel.
+
+    A :class:`~quasivel.sim.references.VelocityReference` is evaluated by its ``evaluate_numpy``
+    (its compiled ``__call__`` would compile the kernel's reference table first, 2 s); a pose
+    reference's ``__call__`` is NumPy already.
+
+    Parameters
+    ----------
+    reference : VelocityReference or PoseReference
+        nu_d(t).
+    t : array_like
+        Times (s).
+    """
+    evaluate = getattr(reference, "evaluate_numpy", None)
+    return np.asarray(evaluate(t)[0] if evaluate is not None else reference(t), dtype=float)
 
 
 def check_dissipativity(controller, reference, t_final: float, source: str | None) -> None:

@@ -186,8 +186,7 @@ class Scenario:
         gvc = base if isinstance(base, GVCController) else GVCController(
             base.model, base.k_D, base.k_I, base.Lambda, tau_max=base.tau_max)
         t = np.linspace(0.0, float(self.options.get("t_final") or 60.0), 601)
-        evaluate = getattr(self.reference, "evaluate_numpy", None)  # NumPy: no compile before the runs
-        nu_bar = np.mean(np.abs(evaluate(t)[0] if evaluate is not None else self.reference(t)), axis=0)
+        nu_bar = np.mean(np.abs(tables.reference_values(self.reference, t)), axis=0)
         return matched_controller(name, gvc, nu_bar=nu_bar)
 
     @property

@@ -110,21 +110,19 @@ def compile_entry(name: str) -> tuple[str, float, str | None]:
     (str, float, str or None)
         The entry's name, the wall time (s), and the error's one line if it failed.
     """
-    from ..engine.compiling import NOTICE_ENV
-
-    before = os.environ.get(NOTICE_ENV)
-    os.environ[NOTICE_ENV] = "0"  # the caller reports each entry's time; no second line from the engine
     t0 = time.perf_counter()
     try:
         ENTRIES[name]()
     except Exception as exc:  # reported by the caller, the other entries go on
         return name, time.perf_counter() - t0, f"{type(exc).__name__}: {exc}"
-    finally:
-        if before is None:
-            del os.environ[NOTICE_ENV]
-        else:
-            os.environ[NOTICE_ENV] = before
     return name, time.perf_counter() - t0, None
+
+
+def _quiet_worker() -> None:
+    """A warmup worker's initializer: :func:`warmup` reports each entry's time, the engine's notice stays silent."""
+    from ..engine.compiling import NOTICE_ENV
+
+    os.environ[NOTICE_ENV] = "0"
 
 
 def warmup(names: Iterable[str] | None = None, workers: int | None = None,
@@ -164,7 +162,7 @@ def warmup(names: Iterable[str] | None = None, workers: int | None = None,
     # spawn, and a new process per entry: each compiles in a fresh interpreter (numba's threading
     # layer is not fork-safe, and numba's IR inliner grows slow in a process that compiled much before)
     with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"),
-                             max_tasks_per_child=1) as ex:
+                             max_tasks_per_child=1, initializer=_quiet_worker) as ex:
         futures = [ex.submit(compile_entry, n) for n in names]
         for fut in as_completed(futures):
             name, sec, err = fut.result()
