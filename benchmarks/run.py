@@ -313,47 +313,72 @@ def _legacy_run(sc, dt, T):
 
 
 def bench_features(quick):
-    sc = qv.load_scenario("case3")
-    dt, T = 1e-3, 60.0
-    sc.simulate(dt=dt, t_final=0.01)
-    _legacy_run(sc, dt, 0.01)
-    reps = 5 if quick else 15
-    new, old = [], []
-    for _ in range(reps):  # alternated, so that the machine's load falls on both alike
-        t0 = time.perf_counter()
-        r = sc.simulate(dt=dt, t_final=T)
-        new.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        lg = _legacy_run(sc, dt, T)
-        old.append(time.perf_counter() - t0)
-    same = bool(np.array_equal(np.column_stack([r.eta, r.nu, r.z]), lg[:, :18]))
-    t_new, t_old = float(np.percentile(new, 10)), float(np.percentile(old, 10))
-    # the entry that carries the features, with all of them off at run time (what runs without the plain entry)
+    from quasivel.engine import run_c
     from quasivel.sim import simulate as simulate_mod
 
-    kernel_for = simulate_mod.kernel_for
-    simulate_mod.kernel_for = lambda n, plane=None, attitude="euler", features=True: kernel_for(n, plane, attitude)
+    sc = qv.load_scenario("case3")
+    dt, T = 1e-3, 60.0
+    before = os.environ.get(run_c.ENGINE_ENV)
+    os.environ[run_c.ENGINE_ENV] = "numba"  # the numba entries against the frozen kernel, as before the C run
     try:
         sc.simulate(dt=dt, t_final=0.01)
-        t_full = float(np.percentile([median_time(lambda: sc.simulate(dt=dt, t_final=T), 1)
-                                      for _ in range(3 if quick else 7)], 10))
+        _legacy_run(sc, dt, 0.01)
+        reps = 5 if quick else 15
+        new, old, c_run = [], [], []
+        for _ in range(reps):  # alternated, so that the machine's load falls on both alike
+            os.environ[run_c.ENGINE_ENV] = "numba"
+            t0 = time.perf_counter()
+            r = sc.simulate(dt=dt, t_final=T)
+            new.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            lg = _legacy_run(sc, dt, T)
+            old.append(time.perf_counter() - t0)
+            os.environ[run_c.ENGINE_ENV] = "c"
+            t0 = time.perf_counter()
+            rc = sc.simulate(dt=dt, t_final=T)
+            c_run.append(time.perf_counter() - t0)
+        os.environ[run_c.ENGINE_ENV] = "numba"
+        same = bool(np.array_equal(np.column_stack([r.eta, r.nu, r.z]), lg[:, :18]))
+        c_dev = float(np.abs(rc.nu - r.nu).max() / np.abs(r.nu).max())
+        t_new, t_old, t_c = (float(np.percentile(v, 10)) for v in (new, old, c_run))
+        # the entry that carries the features, with all of them off at run time (what runs without the plain entry)
+        kernel_for = simulate_mod.kernel_for
+        simulate_mod.kernel_for = lambda n, plane=None, attitude="euler", features=True, engine="numba": kernel_for(
+            n, plane, attitude)
+        try:
+            sc.simulate(dt=dt, t_final=0.01)
+            t_full = float(np.percentile([median_time(lambda: sc.simulate(dt=dt, t_final=T), 1)
+                                          for _ in range(3 if quick else 7)], 10))
+        finally:
+            simulate_mod.kernel_for = kernel_for
+        bl = qv.load_scenario("bluerov2_current")
+        Tb = float(bl.options.get("t_final", 60.0))
+        dtb = float(bl.options.get("dt", 1e-3))
+        t_on = {}
+        for engine in ("numba", "c"):
+            os.environ[run_c.ENGINE_ENV] = engine
+            bl.simulate(t_final=0.2)
+            t_on[engine] = float(np.percentile([median_time(lambda: bl.simulate(), 1) for _ in range(3 if quick else 7)],
+                                               10))
     finally:
-        simulate_mod.kernel_for = kernel_for
-    bl = qv.load_scenario("bluerov2_current")
-    bl.simulate(t_final=0.2)
-    Tb = float(bl.options.get("t_final", 60.0))
-    dtb = float(bl.options.get("dt", 1e-3))
-    t_on = float(np.percentile([median_time(lambda: bl.simulate(), 1) for _ in range(3 if quick else 7)], 10))
+        if before is None:
+            os.environ.pop(run_c.ENGINE_ENV, None)
+        else:
+            os.environ[run_c.ENGINE_ENV] = before
     report(9, "single closed loop with the real-vehicle features off (case3, dt = 1 ms, 60 s) vs the kernel before them",
-           [f"features off    : {t_new * 1e3:8.1f} ms per run (10th percentile of {reps} alternated runs)",
+           [f"features off    : {t_new * 1e3:8.1f} ms per run, numba (10th percentile of {reps} alternated runs)",
             f"0.2 kernel      : {t_old * 1e3:8.1f} ms per run (baseline: benchmarks/legacy_kernel.py)",
-            f"ratio           : {t_old / t_new:8.3f} (1 = as fast; target >= 0.91)   bit-identical: {same}",
+            f"ratio           : {t_old / t_new:8.3f} (1 = as fast; target >= 0.95)   bit-identical: {same}",
             f"features entry  : {t_full * 1e3:8.1f} ms per run with every feature off at run time, not compiled out "
             f"(ratio {t_old / t_full:.3f})",
-            f"bluerov2_current: {t_on * 1e3:8.1f} ms per {Tb:g} s run at dt = {dtb:g} s (current, 8-thruster "
-            f"allocation and lag, sensors, discrete controller): {Tb / dtb / t_on:,.0f} RK4 steps/s"],
+            f"C run (default) : {t_c * 1e3:8.1f} ms per run (ratio to the 0.2 kernel {t_old / t_c:.3f}; "
+            f"largest |nu| difference from numba {c_dev:.1e} of its scale)",
+            f"bluerov2_current: {t_on['numba'] * 1e3:8.1f} ms numba, {t_on['c'] * 1e3:.1f} ms C per {Tb:g} s run at "
+            f"dt = {dtb:g} s (current, 8-thruster allocation and lag, sensors, discrete controller): "
+            f"{Tb / dtb / t_on['c']:,.0f} RK4 steps/s in C"],
            ms_off=t_new * 1e3, baseline_ms=t_old * 1e3, ratio=t_old / t_new, ms_features_entry=t_full * 1e3,
-           identical=same, ms_bluerov2=t_on * 1e3)
+           identical=same, ms_c=t_c * 1e3, ratio_c=t_old / t_c, ms_bluerov2=t_on["numba"] * 1e3,
+           ms_bluerov2_c=t_on["c"] * 1e3)
 
 
 def _rel(a, b):

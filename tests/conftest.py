@@ -13,6 +13,16 @@ import quasivel as qv  # noqa: E402
 BUILTIN_VEHICLES = qv.builtin_vehicles()
 
 
+@pytest.fixture
+def numba_single_run(monkeypatch):
+    """Single runs on the numba entries (``QUASIVEL_RUN_ENGINE=numba``), for the tests that hold the scalar
+    batch to the single run bit for bit: the same compiled computation. The default single run is the C
+    one (``tests/test_run_c.py`` holds the two together)."""
+    from quasivel.engine import run_c
+
+    monkeypatch.setenv(run_c.ENGINE_ENV, "numba")
+
+
 @pytest.fixture(scope="session", params=BUILTIN_VEHICLES)
 def vehicle(request):
     return qv.load_vehicle(request.param)

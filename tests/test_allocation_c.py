@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import quasivel as qv
-from quasivel import _cache
+from quasivel import _cache, _cbuild
 from quasivel.engine import structures
 from quasivel.engine._kernel_blocks import allocate_into
 from quasivel.errors import ConfigError, QuasivelError
@@ -26,7 +26,7 @@ def test_the_engine_allocates_in_c_where_there_is_a_compiler():
     assert _cache.c_compiler() is not None
     assert allocation_c.ENABLED
     lib = allocation_c.library()
-    assert lib.is_file() and lib.parent == allocation_c._cache_dir()
+    assert lib.is_file() and lib.parent == _cbuild.cache_dir()
 
 
 @pytest.mark.parametrize("method", ["qp", "pinv"])

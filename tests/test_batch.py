@@ -17,8 +17,9 @@ def _plants(scenario, k, seed=0):
 
 
 def _same(a, b, engine):
-    """Bit for bit on the scalar engine (the same compiled computation); on the vectorized one (its own sin/cos,
-    no reassociation) within 1e-11 of the largest entry, the size of what a 1-ulp change of a mass does."""
+    """Bit for bit on the scalar engine against the numba single run (the same compiled computation); on the
+    vectorized one (its own sin/cos, no reassociation) against the default single run in C, within 1e-11 of the
+    largest entry, the size of what a 1-ulp change of a mass does."""
     if engine == "scalar":
         return np.array_equal(a, b)
     return np.allclose(a, b, rtol=1e-11, atol=1e-11 * np.max(np.abs(b)))
@@ -26,7 +27,9 @@ def _same(a, b, engine):
 
 @pytest.mark.parametrize("engine", ["scalar", "auto"])
 @pytest.mark.parametrize("name", ["case1", "case3"])
-def test_each_batch_run_is_the_single_run(name, engine):
+def test_each_batch_run_is_the_single_run(name, engine, request):
+    if engine == "scalar":
+        request.getfixturevalue("numba_single_run")
     sc = qv.load_scenario(name)
     plants = _plants(sc, 5)
     dt, T = 0.01, 12.0
@@ -47,7 +50,9 @@ def test_each_batch_run_is_the_single_run(name, engine):
 
 
 @pytest.mark.parametrize("engine", ["scalar", "auto"])
-def test_batch_over_controllers_and_3dof(engine):
+def test_batch_over_controllers_and_3dof(engine, request):
+    if engine == "scalar":
+        request.getfixturevalue("numba_single_run")
     v = qv.load_vehicle("cybership2")
     gains = [qv.GVCController(v, [k, k, k / 2], [5, 5, 2], [1, 1, 1]) for k in (5.0, 10.0, 20.0)]
     ref = qv.paper39(3)

@@ -341,9 +341,10 @@ def test_real_time_law_and_the_vectorized_batch_refuse_a_pose_reference():
 
 
 @pytest.mark.parametrize("name", ["bluerov2_station_keeping", "bluerov2_lawnmower", "rexrov_square"])
-def test_the_batch_runs_the_cascade_as_the_single_run(name, monkeypatch):
+def test_the_batch_runs_the_cascade_as_the_single_run(name, monkeypatch, numba_single_run):
     """The scalar batch (what sweep, tune and the certificate run on) carries a pose reference: the same
-    final state to the bit, and the final pose error against the reference model's last pose."""
+    final state as the numba single run to the bit, and the final pose error against the reference model's
+    last pose."""
     monkeypatch.setenv("QUASIVEL_BATCH_ENGINE", "auto")  # auto: the cascade goes to the scalar engine
     sc, o = _short(name, 8.0)
     sc.options.update(o)

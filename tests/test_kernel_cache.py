@@ -28,9 +28,9 @@ print(json.dumps({"eta": r.eta[-1].tolist(), "cache": c.CACHE_DIR}))
 """
 
 
-def _run(root: Path, cache_home: Path) -> dict:
+def _run(root: Path, cache_home: Path, engine: str = "numba") -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONPATH", NOTICE_ENV)}
-    env.update(PYTHONPATH=str(root), XDG_CACHE_HOME=str(cache_home), MPLBACKEND="Agg")
+    env.update(PYTHONPATH=str(root), XDG_CACHE_HOME=str(cache_home), MPLBACKEND="Agg", QUASIVEL_RUN_ENGINE=engine)
     proc = subprocess.run([sys.executable, "-c", _RUN], cwd=root, env=env, capture_output=True, text=True,
                           timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -66,6 +66,28 @@ def test_edited_inlined_block_recompiles(tmp_path):
     assert _says_compiling(second["stderr"], "runE6_plain"), second["stderr"][-2000:]
     third = _run(root, cache)
     assert third["eta"] == second["eta"] and "compil" not in third["stderr"], third["stderr"][-2000:]
+
+
+def test_edited_c_run_rebuilds(tmp_path):
+    """The single run in C (the default engine): an edited qv_run.c is built afresh, the old build is not loaded."""
+    root = tmp_path / "src"
+    shutil.copytree(PKG, root / "quasivel", ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "cache"
+    first = _run(root, cache, "c")
+    src = root / "quasivel" / "engine" / "qv_run.c"
+    text = src.read_text()
+    old = "dx[4] = cphi * q - sphi * r;"
+    assert text.count(old) == 1, "the E6 pitch kinematics line moved: update this test"
+    src.write_text(text.replace(old, "dx[4] = 2.0 * (cphi * q - sphi * r);"))
+    second = _run(root, cache, "c")
+    assert second["eta"][4] != first["eta"][4], "the old build ran after qv_run.c changed"
+    assert len(list(Path(second["cache"]).glob("qv_run-*.so"))) == 2
+    for run in (first, second):  # a build says so; no numba compile is on the C engine's path
+        assert "quasivel: building the single-run engine for this machine" in run["stderr"], run["stderr"][-2000:]
+        assert re.search(r"quasivel: built the single-run engine in [0-9.]+ s", run["stderr"])
+        assert "compiling the engine's" not in run["stderr"], run["stderr"][-2000:]
+    third = _run(root, cache, "c")
+    assert third["eta"] == second["eta"] and "quasivel:" not in third["stderr"]
 
 
 def test_compile_notice_and_gc_around_a_compile(monkeypatch, capsys):
@@ -157,6 +179,7 @@ def test_warmup_table_names_every_entry_kind():
     from quasivel.sim.warmup import ENTRIES
 
     for v in ("E6", "Q6", "H3", "V3"):
-        assert f"run {v} plain" in ENTRIES and f"run {v} features" in ENTRIES
+        assert f"run {v} plain (numba)" in ENTRIES and f"run {v} features (numba)" in ENTRIES
         assert f"batch {v} plain (scalar)" in ENTRIES and f"batch {v} features (scalar)" in ENTRIES
     assert sum("vectorized" in n for n in ENTRIES) == 4
+    assert "run (C, every variant and feature)" in ENTRIES

@@ -20,6 +20,7 @@ ROOT_DOCS = PKG.parents[1] / "docs" / "architecture.md"
 LAYERS = [
     {"errors"},
     {"_config", "_version", "_cache", "features"},
+    {"_cbuild"},
     {"model"},
     {"guidance"},
     {"engine"},

@@ -200,9 +200,10 @@ def test_features_off_keywords_are_bit_identical():
 
 
 @pytest.mark.parametrize("case", FINGERPRINT_CASES)
-def test_plain_entry_equals_the_entry_with_features(case, monkeypatch):
-    """With every feature off, simulate runs the entry with the features compiled out; the entry that carries
-    them (switched off at run time) gives the same run to the bit, for every controller, and so does the batch."""
+def test_plain_entry_equals_the_entry_with_features(case, monkeypatch, numba_single_run):
+    """With every feature off, simulate on the numba engine runs the entry with the features compiled out; the
+    entry that carries them (switched off at run time) gives the same run to the bit, for every controller, and
+    so does the batch."""
     from quasivel.engine import _kernel
     from quasivel.sim import simulate as simulate_mod
 
@@ -220,7 +221,7 @@ def test_plain_entry_equals_the_entry_with_features(case, monkeypatch):
         except qv.SimulationError:
             continue
         assert used[-1] in _kernel.RUN_PLAIN.values()
-        monkeypatch.setattr(simulate_mod, "kernel_for", lambda n, plane=None, att="euler", feat=True:
+        monkeypatch.setattr(simulate_mod, "kernel_for", lambda n, plane=None, att="euler", feat=True, engine="numba":
                             real(n, plane, att))  # the entry with features, whatever the run needs
         full = fingerprint(features_off_run(case, name))
         monkeypatch.setattr(simulate_mod, "kernel_for", spy)

@@ -177,7 +177,7 @@ def test_beta_zero_is_bit_identical_in_a_run_a_batch_and_realtime():
     assert base.kernel_arrays()[_kernel.law_layout(6)[9]] == 0.0 == zero.kernel_arrays()[_kernel.law_layout(6)[9]]
 
 
-def test_realtime_and_batch_carry_beta():
+def test_realtime_and_batch_carry_beta(numba_single_run):
     c = _with(SC3.controller, beta=[5.0, 5.0, 5.0, 1.0, 1.0, 1.0], boundary_layer=[0.05] * 6)
     rng = np.random.default_rng(1)
     rt = qv.RealTimeLaw(c, period=1e-3)

@@ -40,8 +40,8 @@ GC_OFF = True
 #: The generation ``gc.collect`` is called with after each function numba compiles while the
 #: collector is off.
 GC_COLLECT = 1
-#: Environment variable: ``0`` silences the lines (the GC tuning stays).
-NOTICE_ENV = "QUASIVEL_COMPILE_NOTICE"
+#: Environment variable: ``0`` silences the lines (the GC tuning stays); the C builds read it too.
+from .._cbuild import NOTICE_ENV  # noqa: E402
 
 _PACKAGE = __name__.split(".")[0]
 

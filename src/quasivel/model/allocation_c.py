@@ -26,13 +26,9 @@ order, the same thrusts to the bit (``tests/test_allocation_c.py``).
 
 from __future__ import annotations
 
-import hashlib
-import os
-import subprocess
-import tempfile
 from pathlib import Path
 
-from .. import _cache
+from .. import _cache, _cbuild
 from ..errors import QuasivelError
 from .allocation import ATTAIN_RTOL, MULT_RTOL, STRICT_RTOL
 from .allocation_kernel import CHOL_RESIDUAL, CHOL_RTOL, RANK_RTOL
@@ -95,18 +91,6 @@ def engine_source() -> str:
     return _WRAPPER.format(k_max=K_MAX, tolerances=tolerance_defines()) + SOURCE.read_text() + _ENTRY
 
 
-def _cache_dir() -> Path:
-    """The compiled kernel's cache directory, or a per-user one under the temporary directory if it is not writable."""
-    d = Path(_cache.configure_numba_cache())  # the user's NUMBA_CACHE_DIR if set
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        if os.access(d, os.W_OK | os.X_OK):
-            return d
-    except OSError:
-        pass
-    return Path(tempfile.gettempdir()) / f"quasivel-{getattr(os, 'getuid', lambda: 0)()}" / d.name
-
-
 def library(cc: str | None = None) -> Path:
     """Build the engine's allocation (if this cache directory has no build of this source yet) and load it.
 
@@ -131,26 +115,8 @@ def library(cc: str | None = None) -> Path:
     if not cc:
         raise QuasivelError("no C compiler for the thrust allocation: install gcc or set CC, "
                             f"or set {_cache.C_ALLOCATION_ENV}=0")
-    text = engine_source()
-    out = _cache_dir() / f"qv_alloc-{hashlib.sha256(text.encode()).hexdigest()[:16]}.so"
-    if not out.is_file():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        staged = out.with_name(f"{out.name}.{os.getpid()}.tmp")
-        with tempfile.TemporaryDirectory(prefix="qv_alloc-") as tmp:
-            src = Path(tmp) / "qv_alloc_engine.c"
-            src.write_text(text)
-            try:
-                res = subprocess.run([cc, *CFLAGS, "-o", str(staged), str(src), "-lm"], capture_output=True,
-                                     text=True, timeout=300)
-                problem = None if res.returncode == 0 and staged.is_file() else next(
-                    (ln for ln in res.stderr.splitlines() if "error" in ln), res.stderr.strip()[:200])
-            except (OSError, subprocess.TimeoutExpired) as exc:
-                problem = str(exc)
-        if problem is not None:
-            staged.unlink(missing_ok=True)
-            raise QuasivelError(f"building the thrust allocation with {cc} failed: {problem}; "
-                                f"set {_cache.C_ALLOCATION_ENV}=0 to compile its numba form")
-        os.replace(staged, out)  # atomic: two processes building at once both leave a whole file
+    out = _cbuild.build(engine_source(), "qv_alloc", cc, CFLAGS, "the thrust allocation",
+                        f"set {_cache.C_ALLOCATION_ENV}=0 to compile its numba form")
     llvm.load_library_permanently(str(out))
     return out
 

@@ -356,8 +356,10 @@ def simulate_batch(
         ConfigError elsewhere);
         ``"scalar"``: one run at a time per thread; ``"auto"`` (default, or
         ``$QUASIVEL_BATCH_ENGINE``): the vectorized kernel where it applies. The scalar engine
-        equals the single run to the bit; the vectorized one (its own sin/cos, no reassociation)
-        within about 1e-11 of each quantity's scale (``tests/test_batch_soa.py``).
+        equals the numba single run (``QUASIVEL_RUN_ENGINE=numba``) to the bit; the vectorized one
+        (its own sin/cos, no reassociation) and the default single run in C (the written order of its
+        sums) agree with it within about 1e-11 of each quantity's scale (``tests/test_batch_soa.py``,
+        ``tests/test_run_c.py``).
 
 
     Raises

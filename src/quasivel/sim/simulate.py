@@ -19,7 +19,7 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..engine import entries, layout, structures
+from ..engine import entries, layout, run_c, structures
 from ..control.base import LawController
 from ..errors import ConfigError, SimulationError
 from ..model.kinematics import PITCH_SINGULARITY_MARGIN, J
@@ -90,8 +90,9 @@ def plant_arrays(plant: Vehicle) -> tuple:
     return entries.plant_structure(plant)
 
 
-def kernel_for(n: int, plane: str | None = None, attitude: str = "euler", features: bool = True):
-    """The compiled closed-loop entry point for a form of the model (compiled on first use).
+def kernel_for(n: int, plane: str | None = None, attitude: str = "euler", features: bool = True,
+               engine: str = "numba"):
+    """The compiled closed-loop entry point for a form of the model (compiled or built on first use).
 
     Parameters
     ----------
@@ -106,8 +107,13 @@ def kernel_for(n: int, plane: str | None = None, attitude: str = "euler", featur
         current feed-forward) is on. Without them the entry with those features compiled out
         (``quasivel.engine.entries.RUN_PLAIN``) runs: the same operations, bit-identical results,
         about twice as fast (``benchmarks/run.py --only 9``).
+    engine : {"numba", "c"}
+        The numba entry, or the C run of :mod:`quasivel.engine.run_c` (the same signature; the
+        features are branches taken at run time there).
     """
     v = entries.variant(n, plane, attitude)
+    if engine == "c":
+        return run_c.entry(v)
     return entries.RUN[v] if features else entries.RUN_PLAIN[v]
 
 
@@ -272,7 +278,8 @@ def simulate_closed_loop(
         ref_arrays, eta_d = reference_arrays(reference, first, dt, n_steps, hold, log_every)
     else:
         ref_arrays, eta_d = reference.kernel_arrays(), None
-    status, steps, k = kernel_for(n, plane, attitude, structures.features_on(env, act, sens, flags))(
+    engine = run_c.engine()
+    status, steps, k = kernel_for(n, plane, attitude, structures.features_on(env, act, sens, flags), engine)(
         x, 0.0, float(dt), n_steps, hold, log_every, plant_arrays(plant), c_law,
         structures.law_extras(controller, c_law), env, act, sens, flags, ref_arrays, log_t, log,
         np.zeros(0), False, lim, info,
@@ -289,6 +296,7 @@ def simulate_closed_loop(
         "control_period": hold * dt,
         "log_every": log_every,
         "integrator": "rk4",
+        "engine": engine,
         **_plant_decomposition_metadata(plant),
         **_feature_metadata(plant, plane, attitude, flags, environment, actuators, sensors),
         **(metadata or {}),

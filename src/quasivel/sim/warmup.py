@@ -51,8 +51,30 @@ def _variant(variant: str, features: bool):
     return sc
 
 
+def _numba_run(sc, **options) -> None:
+    """``sc.simulate(**options)`` on the numba single-run engine (the default is the C run where a compiler is found)."""
+    from ..engine import run_c
+
+    before = os.environ.get(run_c.ENGINE_ENV)
+    os.environ[run_c.ENGINE_ENV] = "numba"
+    try:
+        sc.simulate(**options)
+    finally:
+        if before is None:
+            os.environ.pop(run_c.ENGINE_ENV, None)
+        else:
+            os.environ[run_c.ENGINE_ENV] = before
+
+
 def _single(variant: str, features: bool) -> None:
-    _variant(variant, features).simulate(t_final=0.01, dt=1e-3)
+    _numba_run(_variant(variant, features), t_final=0.01, dt=1e-3)
+
+
+def _run_c() -> None:
+    from ..engine import run_c
+
+    if run_c.engine() == "c":
+        run_c.library()
 
 
 def _batch(variant: str, features: bool, engine: str) -> None:
@@ -67,7 +89,7 @@ def _bluerov2(engine: str | None) -> None:
 
     sc = _scenario("bluerov2_current")
     if engine is None:
-        sc.simulate(t_final=0.05)
+        _numba_run(sc, t_final=0.05)
     else:
         simulate_batch(sc, [sc.plant, sc.plant], t_final=0.05, engine=engine)
 
@@ -81,19 +103,22 @@ def _realtime() -> None:
     rt(np.zeros(18), np.zeros(6), np.zeros(6))
 
 
-#: Entry name -> what compiles it. Single runs and scalar batches of every variant with the
-#: real-vehicle features compiled out (plain) and in; the vectorized batches; the real-time law.
-#: The slowest (the vectorized batches) come first, so that the workers finish together.
+#: Entry name -> what compiles it. The single run in C (one build for every variant, the default
+#: where a C compiler is found, :mod:`quasivel.engine.run_c`); the numba single runs
+#: (``QUASIVEL_RUN_ENGINE=numba``, and the engine without a compiler) and scalar batches of every
+#: variant with the real-vehicle features compiled out (plain) and in; the vectorized batches; the
+#: real-time law. The slowest (the vectorized batches) come first, so that the workers finish together.
 ENTRIES: dict[str, Callable[[], None]] = {
     **{f"batch {v} (vectorized)": (lambda v=v: _batch(v, False, "soa")) for v in ("E6", "H3", "V3")},
     "batch E6 features (vectorized; thrusters, current, sensors)": lambda: _bluerov2("soa"),
-    **{f"run {v} plain": (lambda v=v: _single(v, False)) for v in _VARIANTS},
-    **{f"run {v} features": (lambda v=v: _single(v, True)) for v in _VARIANTS},
-    "run E6 features (thrusters, current, sensors)": lambda: _bluerov2(None),
+    **{f"run {v} plain (numba)": (lambda v=v: _single(v, False)) for v in _VARIANTS},
+    **{f"run {v} features (numba)": (lambda v=v: _single(v, True)) for v in _VARIANTS},
+    "run E6 features (numba; thrusters, current, sensors)": lambda: _bluerov2(None),
     **{f"batch {v} plain (scalar)": (lambda v=v: _batch(v, False, "scalar")) for v in _VARIANTS},
     **{f"batch {v} features (scalar)": (lambda v=v: _batch(v, True, "scalar")) for v in _VARIANTS},
     "batch E6 features (scalar; thrusters, current, sensors)": lambda: _bluerov2("scalar"),
     "real-time law": _realtime,
+    "run (C, every variant and feature)": _run_c,
 }
 
 

@@ -227,7 +227,7 @@ class Envelope:
     mismatches : int
         Re-simulated runs whose final error differs from the stored one by more than
         :data:`RERUN_RTOL` (expected 0: a re-run is a single run, the stored one came from the batch
-        engine, and the two agree within about 1e-11 of each quantity's scale, bit for bit on the scalar engine).
+        engine, and the two agree within about 1e-11 of each quantity's scale: the re-run is the single run in C).
     """
 
     controller: str
