@@ -135,3 +135,19 @@ def test_the_default_engine_and_its_variable(monkeypatch):
     with pytest.raises(ConfigError) as info:
         run_c.engine()
     assert run_c.ENGINE_ENV in str(info.value) and "fortran" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_prebuild_builds_in_the_background_without_a_word(tmp_path):
+    """``quasivel run`` starts the C build (and the allocation's) before its imports: quiet, then loaded."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "QUASIVEL_COMPILE_NOTICE")}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+    code = ("from quasivel.engine import run_c; run_c.prebuild(); lib = run_c.library(); "
+            "from quasivel import _cbuild; print(sorted(p.name.split('-')[0] for p in _cbuild.cache_dir().glob('*.so')))")
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip().splitlines()[-1] == "['qv_alloc', 'qv_run']"
+    assert "quasivel: built" not in proc.stderr, proc.stderr  # the background build writes nothing

@@ -28,6 +28,8 @@ __all__ = ["cache_dir", "build", "NOTICE_ENV"]
 
 #: Environment variable: ``0`` silences the lines a build (or a numba compile) writes to stderr.
 NOTICE_ENV = "QUASIVEL_COMPILE_NOTICE"
+#: Seconds a wait for a build may last before it is announced (as numba's compile notice).
+NOTICE_AFTER = 1.0
 
 
 def cache_dir() -> Path:
@@ -42,7 +44,7 @@ def cache_dir() -> Path:
     return Path(tempfile.gettempdir()) / f"quasivel-{getattr(os, 'getuid', lambda: 0)()}" / d.name
 
 
-def build(text: str, stem: str, cc: str, flags, what: str, hint: str) -> Path:
+def build(text: str, stem: str, cc: str, flags, what: str, hint: str, quiet: bool = False) -> Path:
     """The shared library of the C ``text``: ``<cache>/<stem>-<hash of text and flags>.so``, built if absent.
 
     Parameters
@@ -59,6 +61,8 @@ def build(text: str, stem: str, cc: str, flags, what: str, hint: str) -> Path:
         What is built, for the error message ("the thrust allocation").
     hint : str
         How to do without it, appended to the error message.
+    quiet : bool
+        Write no line to stderr (a build in the background, :func:`quasivel.engine.run_c.prebuild`).
 
     Raises
     ------
@@ -71,7 +75,7 @@ def build(text: str, stem: str, cc: str, flags, what: str, hint: str) -> Path:
         return out
     out.parent.mkdir(parents=True, exist_ok=True)
     staged = out.with_name(f"{out.name}.{os.getpid()}.tmp")
-    loud = os.environ.get(NOTICE_ENV, "").strip() != "0"
+    loud = not quiet and os.environ.get(NOTICE_ENV, "").strip() != "0"
     if loud:
         print(f"quasivel: building {what} for this machine with {cc} (once; kept in {out.parent}) ...",
               file=sys.stderr, flush=True)

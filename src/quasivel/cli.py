@@ -146,6 +146,9 @@ def run(scenario, out, dt, t_final, log_every, no_plots, formats, convention):
     quasi_velocity_energy.png (K_i = 1/2 N_i xi_i^2, also columns K1..Kn of the CSV), and
     OUT/report.html: the parameters and the same figures, interactive, in one file that needs no network.
     """
+    from .engine.run_c import prebuild
+
+    prebuild()  # the C run builds (on a first use) while the rest is imported
     from .io.formats import parse_formats
     from .io.report import write_run
     from .sim.scenarios import load_scenario
@@ -197,6 +200,9 @@ def paper(out, dt, t_final, log_every, no_plots):
     OUT/report.html shows every claim beside the interactive figure that shows it,
     a section per case, in one file that needs no network.
     """
+    from .engine.run_c import prebuild
+
+    prebuild()  # the C run builds (on a first use) while the rest is imported
     from .io.report import paper as run_paper
 
     rep = run_paper(out, dt=dt, t_final=t_final, log_every=log_every, plots=not no_plots,
@@ -235,6 +241,9 @@ def compare(scenario, controllers, out, dt, t_final, log_every, no_plots):
     longest settling time over the axes (error within 0.02 m/s or 0.002 rad/s
     for good); inf means some axis had not settled by the end of the run.
     """
+    from .engine.run_c import prebuild
+
+    prebuild()  # the C run builds (on a first use) while the rest is imported
     from .studies.compare import parse_controller_list, write_comparison
     from .sim.metrics import SETTLING_BAND
     from .sim.scenarios import load_scenario

@@ -24,6 +24,8 @@ from __future__ import annotations
 import ctypes
 import functools
 import os
+import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -31,9 +33,8 @@ import numpy as np
 from .. import _cache, _cbuild
 from ..errors import ConfigError, QuasivelError
 from ..model import allocation_c
-from . import layout
 
-__all__ = ["ARGS", "ENGINES", "ENGINE_ENV", "SOURCE", "c_text", "engine", "entry", "library"]
+__all__ = ["ARGS", "ENGINES", "ENGINE_ENV", "SOURCE", "c_text", "engine", "entry", "library", "prebuild"]
 
 #: The C text of the run.
 SOURCE = Path(__file__).with_name("qv_run.c")
@@ -97,10 +98,14 @@ def engine() -> str:
     return "c"
 
 
+_LOCK = threading.Lock()
+_background: list[threading.Thread] = []
+
+
 @functools.lru_cache(maxsize=None)
-def _load(cc: str) -> ctypes.CDLL:
+def _load(cc: str, quiet: bool = False) -> ctypes.CDLL:
     path = _cbuild.build(c_text(), "qv_run", cc, CFLAGS, "the single-run engine",
-                         f"set {ENGINE_ENV}=numba to run the numba engine")
+                         f"set {ENGINE_ENV}=numba to run the numba engine", quiet=quiet)
     lib = ctypes.CDLL(str(path))
     lib.qv_run.restype = ctypes.c_longlong
     lib.qv_run.argtypes = [ctypes.POINTER(_Args), ctypes.POINTER(ctypes.c_longlong), ctypes.POINTER(ctypes.c_longlong)]
@@ -118,7 +123,44 @@ def library() -> ctypes.CDLL:
     cc = _cache.c_compiler()
     if cc is None:
         raise QuasivelError(f"no C compiler for the single-run engine: install gcc or set CC, or set {ENGINE_ENV}=numba")
-    return _load(cc)
+    for t in _background:  # a build started by prebuild: wait for it, and say so if it takes a while
+        t.join(_cbuild.NOTICE_AFTER)
+        if t.is_alive():
+            if os.environ.get(_cbuild.NOTICE_ENV, "").strip() != "0":
+                print(f"quasivel: building the single-run engine for this machine with {cc} (once) ...",
+                      file=sys.stderr, flush=True)
+            t.join()
+    with _LOCK:
+        return _load(cc)
+
+
+def _build_quietly(cc: str) -> None:
+    try:
+        if allocation_c.ENABLED:  # the numba engine's allocation, which importing the engine builds
+            allocation_c.library(quiet=True)
+        with _LOCK:
+            _load(cc, True)
+    except Exception:  # noqa: BLE001 - library() builds again in the foreground and reports the error
+        pass
+
+
+def prebuild() -> None:
+    """Start building the C run in a background thread, quietly, where this process will run one.
+
+    A command that is about to run a closed loop (``quasivel run``, ``compare``, ``paper``) calls
+    this first, so that the C compiler works on one core while Python imports the rest (half of a
+    first ``quasivel run``'s two seconds of imports); :func:`library` then waits for it. Nothing
+    happens on the numba engine, or where the build is loaded already. A failed build is reported
+    by :func:`library`, which tries again in the foreground.
+    """
+    try:
+        if engine() != "c" or _background:
+            return
+    except ConfigError:
+        return  # the run reports a bad QUASIVEL_RUN_ENGINE itself
+    t = threading.Thread(target=_build_quietly, args=(_cache.c_compiler(),), name="quasivel-prebuild")
+    _background.append(t)
+    t.start()
 
 
 def _f64(a) -> np.ndarray:
@@ -138,6 +180,7 @@ def entry(v: int):
     v : int
         The variant (:func:`quasivel.engine.entries.variant`).
     """
+    from . import layout  # (imports the numba engine, which builds its allocation: not at this module's import)
     from ._kernel_plant import H3, V3, eta_length
 
     n = 3 if v in (H3, V3) else 6

@@ -26,6 +26,7 @@ order, the same thrusts to the bit (``tests/test_allocation_c.py``).
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 from .. import _cache, _cbuild
@@ -91,13 +92,19 @@ def engine_source() -> str:
     return _WRAPPER.format(k_max=K_MAX, tolerances=tolerance_defines()) + SOURCE.read_text() + _ENTRY
 
 
-def library(cc: str | None = None) -> Path:
+_LOCK = threading.Lock()
+_LOADED: dict[str, Path] = {}
+
+
+def library(cc: str | None = None, quiet: bool = False) -> Path:
     """Build the engine's allocation (if this cache directory has no build of this source yet) and load it.
 
     Parameters
     ----------
     cc : str, optional
         The C compiler (default :func:`quasivel._cache.c_allocation`).
+    quiet : bool
+        Build without a line on stderr (in the background).
 
     Returns
     -------
@@ -115,10 +122,13 @@ def library(cc: str | None = None) -> Path:
     if not cc:
         raise QuasivelError("no C compiler for the thrust allocation: install gcc or set CC, "
                             f"or set {_cache.C_ALLOCATION_ENV}=0")
-    out = _cbuild.build(engine_source(), "qv_alloc", cc, CFLAGS, "the thrust allocation",
-                        f"set {_cache.C_ALLOCATION_ENV}=0 to compile its numba form")
-    llvm.load_library_permanently(str(out))
-    return out
+    with _LOCK:  # one build at a time in a process (a background build may be on, quasivel.engine.run_c)
+        if cc not in _LOADED:
+            out = _cbuild.build(engine_source(), "qv_alloc", cc, CFLAGS, "the thrust allocation",
+                                f"set {_cache.C_ALLOCATION_ENV}=0 to compile its numba form", quiet=quiet)
+            llvm.load_library_permanently(str(out))
+            _LOADED[cc] = out
+        return _LOADED[cc]
 
 
 def _declare():
