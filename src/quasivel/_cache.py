@@ -43,11 +43,6 @@ KERNEL_GLOBS = ("engine/_kernel*.py", "model/allocation_kernel.py", "model/qv_al
 C_ALLOCATION_ENV = "QUASIVEL_C_ALLOCATION"
 #: Directories of other keys unused for this many days are pruned.
 PRUNE_DAYS = 30
-#: The environment variable of numba's LLVM optimisation level, and quasivel's default for it (numba's own
-#: is 3): at 2 the vectorized batch entry compiles 6-8 s (15-20 %) faster with the same warm speed of
-#: every entry (``benchmarks/README.md``, "LLVM at -O2"). A user's own value is kept; it is part of the key.
-OPT_ENV = "NUMBA_OPT"
-OPT_LEVEL = "2"
 
 _IMPORT = re.compile(r"^\s*from\s+(\.+)([\w.]*)\s+import\s+\(?([^)#\n]*)", re.M)
 
@@ -150,9 +145,8 @@ def kernel_key() -> str:
     """The name of the cache directory of this code: ``<quasivel version>-<hash>``.
 
     The hash covers the bytes of :func:`kernel_sources` (with their paths inside the package), the
-    numba, llvmlite and numpy versions, the Python version, the CPU (:func:`_cpu`), the
-    allocation's build (:func:`c_allocation`: the compiler's path, or numba) and numba's
-    optimisation level (``$NUMBA_OPT``, default :data:`OPT_LEVEL`).
+    numba, llvmlite and numpy versions, the Python version, the CPU (:func:`_cpu`) and the
+    allocation's build (:func:`c_allocation`: the compiler's path, or numba).
 
     Returns
     -------
@@ -164,7 +158,6 @@ def kernel_key() -> str:
     for dist in ("numba", "llvmlite", "numpy"):
         h.update(f"{dist} {_version(dist)}\0".encode())
     h.update(f"python {sys.version_info[:2]}\0{_cpu()}\0allocation {c_allocation() or 'numba'}".encode())
-    h.update(f"\0opt {os.environ.get(OPT_ENV, OPT_LEVEL)}".encode())
     version = _version("quasivel")
     return f"{version}-{h.hexdigest()[:16]}"
 
@@ -191,8 +184,8 @@ def _prune(base: Path, keep: Path, days: float = PRUNE_DAYS) -> None:
 def configure_numba_cache() -> str:
     """Set ``NUMBA_CACHE_DIR`` to ``default_cache_dir() / kernel_key()`` unless the user has set it.
 
-    It also sets ``NUMBA_OPT`` to :data:`OPT_LEVEL` unless the user has set it. A cache directory
-    that cannot be created falls back to one under the system's temporary directory. If Numba was imported before quasivel, its already-read configuration is updated
+    A cache directory that cannot be created falls back to one under the system's temporary
+    directory. If Numba was imported before quasivel, its already-read configuration is updated
     too. A user's own ``NUMBA_CACHE_DIR`` is used as it is (and then the user keeps it fresh).
 
     Returns
@@ -200,7 +193,6 @@ def configure_numba_cache() -> str:
     str
         The cache directory in use.
     """
-    os.environ.setdefault(OPT_ENV, OPT_LEVEL)  # read by numba's compiler at each compile (config.reload_config)
     chosen = os.environ.get(ENV)
     if not chosen:
         key = kernel_key()
