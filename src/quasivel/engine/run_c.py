@@ -2,7 +2,7 @@
 
 A first ``quasivel run`` used to wait 17-27 s while numba compiled the closed loop for this
 machine (``benchmarks/README.md``). ``qv_run.c`` is the C transcription of the numba single-run
-entry (:data:`quasivel.engine.entries.RUN`), every variant and feature a branch taken at run time,
+entry (``quasivel.engine.entries.RUN``), every variant and feature a branch taken at run time,
 so that one build (about a second with gcc) serves every scenario; the thrust allocation in it is
 ``qv_alloc.c``'s (:mod:`quasivel.model.allocation_c`). The batch and the vectorized engine stay in
 numba. ``tests/test_run_c.py`` holds every shipped scenario and each feature, variant and stopping
@@ -169,7 +169,7 @@ def _f64(a) -> np.ndarray:
 
 
 def entry(v: int):
-    """The C run of variant ``v`` with the numba entry's signature (:data:`quasivel.engine.entries.RUN`).
+    """The C run of variant ``v`` with the numba entry's signature (``quasivel.engine.entries.RUN``).
 
     ``entry(v)(x, t0, dt, n_steps, hold, log_every, p, c, lx, env, act, sens, flags, ref, log_t, log, mt,
     use_metrics, lim, info) -> (status, steps_done, rows_written)``, ``x``, ``log_t``, ``log`` and
@@ -178,7 +178,7 @@ def entry(v: int):
     Parameters
     ----------
     v : int
-        The variant (:func:`quasivel.engine.entries.variant`).
+        The variant (``quasivel.engine.entries.variant``).
     """
     from . import layout  # (imports the numba engine, which builds its allocation: not at this module's import)
     from ._kernel_plant import H3, V3, eta_length
