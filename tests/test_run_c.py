@@ -131,6 +131,12 @@ def test_the_default_engine_and_its_variable(monkeypatch):
     monkeypatch.delenv(run_c.ENGINE_ENV, raising=False)
     assert run_c.engine() == "c"
     assert qv.load_scenario("hovercraft").simulate(t_final=0.1).metadata["engine"] == "c"
+    sc = qv.load_scenario("hovercraft")
+    chosen = qv.simulate(sc.plant, sc.controller, sc.reference, t_final=0.1, engine="numba")
+    assert chosen.metadata["engine"] == "numba"  # the keyword over the default
+    with pytest.raises(ConfigError) as info:
+        qv.simulate(sc.plant, sc.controller, sc.reference, t_final=0.1, engine="fortran")
+    assert "key 'engine'" in str(info.value) and "fortran" in str(info.value)
     monkeypatch.setenv(run_c.ENGINE_ENV, "fortran")
     with pytest.raises(ConfigError) as info:
         run_c.engine()

@@ -22,7 +22,6 @@ every shipped scenario), not to the bit: numba reassociates sums, the C keeps th
 from __future__ import annotations
 
 import ctypes
-import functools
 import os
 import sys
 import threading
@@ -80,36 +79,50 @@ def c_text() -> str:
             f"typedef struct {{\n{struct}\n}} qv_run_args;\n\n" + SOURCE.read_text())
 
 
-def engine() -> str:
-    """The engine of a single run: ``$QUASIVEL_RUN_ENGINE``, else ``"c"`` where a C compiler is found, else ``"numba"``.
+def engine(chosen: str | None = None) -> str:
+    """The engine of a single run: ``chosen``, else ``$QUASIVEL_RUN_ENGINE``, else ``"c"`` where a C compiler is
+    found, else ``"numba"``.
+
+    Parameters
+    ----------
+    chosen : {"c", "numba"}, optional
+        The caller's choice (``simulate_closed_loop(engine=...)``).
 
     Raises
     ------
     ConfigError
-        ``$QUASIVEL_RUN_ENGINE`` is not one of :data:`ENGINES`, or is ``c`` with no C compiler.
+        The choice is not one of :data:`ENGINES`, or is ``c`` with no C compiler; the error names the
+        keyword ``engine`` or the variable.
     """
-    chosen = os.environ.get(ENGINE_ENV, "").strip().lower()
+    where = {"key": "engine"} if chosen is not None else {"source": ENGINE_ENV}
+    chosen = (os.environ.get(ENGINE_ENV, "") if chosen is None else str(chosen)).strip().lower()
     if chosen and chosen not in ENGINES:
-        raise ConfigError(f"must be one of {', '.join(ENGINES)}, got {chosen!r}", source=ENGINE_ENV)
-    if chosen == "numba" or (not chosen and _cache.c_compiler() is None):
+        raise ConfigError(f"must be one of {', '.join(ENGINES)}, got {chosen!r}", **where)
+    cc = _cache.c_compiler()
+    if chosen == "numba" or (not chosen and cc is None):
         return "numba"
-    if _cache.c_compiler() is None:
-        raise ConfigError("is c, but no C compiler was found: install gcc or set CC", source=ENGINE_ENV)
+    if cc is None:
+        raise ConfigError("is c, but no C compiler was found: install gcc or set CC", **where)
     return "c"
 
 
 _LOCK = threading.Lock()
+_LOADED: dict[str, ctypes.CDLL] = {}
 _background: list[threading.Thread] = []
 
 
-@functools.lru_cache(maxsize=None)
 def _load(cc: str, quiet: bool = False) -> ctypes.CDLL:
-    path = _cbuild.build(c_text(), "qv_run", cc, CFLAGS, "the single-run engine",
-                         f"set {ENGINE_ENV}=numba to run the numba engine", quiet=quiet)
-    lib = ctypes.CDLL(str(path))
-    lib.qv_run.restype = ctypes.c_longlong
-    lib.qv_run.argtypes = [ctypes.POINTER(_Args), ctypes.POINTER(ctypes.c_longlong), ctypes.POINTER(ctypes.c_longlong)]
-    return lib
+    """The library built by ``cc``, built (if this cache directory has none) and loaded once per process."""
+    with _LOCK:
+        if cc not in _LOADED:
+            path = _cbuild.build(c_text(), "qv_run", cc, CFLAGS, "the single-run engine",
+                                 f"set {ENGINE_ENV}=numba to run the numba engine", quiet=quiet)
+            lib = ctypes.CDLL(str(path))
+            lib.qv_run.restype = ctypes.c_longlong
+            lib.qv_run.argtypes = [ctypes.POINTER(_Args), ctypes.POINTER(ctypes.c_longlong),
+                                   ctypes.POINTER(ctypes.c_longlong)]
+            _LOADED[cc] = lib
+        return _LOADED[cc]
 
 
 def library() -> ctypes.CDLL:
@@ -130,16 +143,14 @@ def library() -> ctypes.CDLL:
                 print(f"quasivel: building the single-run engine for this machine with {cc} (once) ...",
                       file=sys.stderr, flush=True)
             t.join()
-    with _LOCK:
-        return _load(cc)
+    return _load(cc)
 
 
 def _build_quietly(cc: str) -> None:
     try:
         if allocation_c.ENABLED:  # the numba engine's allocation, which importing the engine builds
             allocation_c.library(quiet=True)
-        with _LOCK:
-            _load(cc, True)
+        _load(cc, True)
     except Exception:  # noqa: BLE001 - library() builds again in the foreground and reports the error
         pass
 
@@ -214,6 +225,10 @@ def entry(v: int):
             return a.ctypes.data_as(ctypes.POINTER(ctypes.c_longlong))
 
         noise = np.asarray(sens.noise)
+        if noise.shape[0] and noise.shape[0] <= (n_steps // hold):
+            raise ValueError(f"the sensors' table has {noise.shape[0]} rows, the run {n_steps // hold + 1} ticks")
+        if np.shape(ref.pose)[0] and np.shape(ref.pose)[0] <= n_steps // hold:
+            raise ValueError(f"the pose table has {np.shape(ref.pose)[0]} rows, the run {n_steps // hold + 1} ticks")
         args = _Args(
             variant=v, n=n, ne=ne, k=k, n_steps=int(n_steps), hold=int(hold), log_every=int(log_every),
             log_width=width, t0=float(t0), dt=float(dt), x=ptr(x),
@@ -233,10 +248,6 @@ def entry(v: int):
             log_offsets=lptr([col[f].start for f in ("nu_d", "tau_cmd", "tau", "lyapunov", "thrust", "thrust_cmd")]),
             lim=ptr(lim), info=ptr(info),
         )
-        if noise.shape[0] and noise.shape[0] <= (n_steps // hold):
-            raise ValueError(f"the sensors' table has {noise.shape[0]} rows, the run {n_steps // hold + 1} ticks")
-        if np.shape(ref.pose)[0] and np.shape(ref.pose)[0] <= n_steps // hold:
-            raise ValueError(f"the pose table has {np.shape(ref.pose)[0]} rows, the run {n_steps // hold + 1} ticks")
         steps, rows = ctypes.c_longlong(0), ctypes.c_longlong(0)
         status = library().qv_run(ctypes.byref(args), ctypes.byref(steps), ctypes.byref(rows))
         if status < 0:

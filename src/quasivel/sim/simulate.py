@@ -181,6 +181,7 @@ def simulate_closed_loop(
     integrator: str = "continuous",
     current_feedforward: bool = False,
     attitude: str = "euler",
+    engine: str | None = None,
 ) -> Result:
     """Simulate the closed loop with fixed-step RK4 in the compiled kernel.
 
@@ -226,6 +227,10 @@ def simulate_closed_loop(
     attitude : {"euler", "quaternion"}
         The plant's attitude: Euler angles (stops at the pitch singularity) or a unit quaternion
         (``Result.quaternion``; ``Result.eta`` holds the Euler angles computed from it). 6 DOF.
+    engine : {"c", "numba"}, optional
+        The single-run engine (:mod:`quasivel.engine.run_c`): default ``$QUASIVEL_RUN_ENGINE``,
+        else the C run where a C compiler is found, else numba's; ``Result.metadata["engine"]``
+        records it.
 
     Raises
     ------
@@ -278,7 +283,7 @@ def simulate_closed_loop(
         ref_arrays, eta_d = reference_arrays(reference, first, dt, n_steps, hold, log_every)
     else:
         ref_arrays, eta_d = reference.kernel_arrays(), None
-    engine = run_c.engine()
+    engine = run_c.engine(engine)
     status, steps, k = kernel_for(n, plane, attitude, structures.features_on(env, act, sens, flags), engine)(
         x, 0.0, float(dt), n_steps, hold, log_every, plant_arrays(plant), c_law,
         structures.law_extras(controller, c_law), env, act, sens, flags, ref_arrays, log_t, log,

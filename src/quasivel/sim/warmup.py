@@ -53,17 +53,8 @@ def _variant(variant: str, features: bool):
 
 def _numba_run(sc, **options) -> None:
     """``sc.simulate(**options)`` on the numba single-run engine (the default is the C run where a compiler is found)."""
-    from ..engine import run_c
-
-    before = os.environ.get(run_c.ENGINE_ENV)
-    os.environ[run_c.ENGINE_ENV] = "numba"
-    try:
-        sc.simulate(**options)
-    finally:
-        if before is None:
-            os.environ.pop(run_c.ENGINE_ENV, None)
-        else:
-            os.environ[run_c.ENGINE_ENV] = before
+    sc.options["engine"] = "numba"
+    sc.simulate(**options)
 
 
 def _single(variant: str, features: bool) -> None:
